@@ -1,0 +1,1 @@
+"""skyemu: drones, ground vehicles and a wireless network emulator (facade)."""
