@@ -1,0 +1,1 @@
+"""Analysis: run metrics and plots. May import every lower layer."""

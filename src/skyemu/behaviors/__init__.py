@@ -1,0 +1,12 @@
+"""Behaviours: registry (original script names are registered aliases), target following, scripted
+targets, circles, motion primitives. Behaviours move targets; controllers chase them.
+
+May import scenario, model and numpy; receives the simulation object at run time (no import of sim at
+module level, so sim can import this package).
+"""
+
+from skyemu.behaviors import circle, follow, scripted  # noqa: F401  (registration side effects)
+from skyemu.behaviors.base import Behavior
+from skyemu.behaviors.registry import get, known, register
+
+__all__ = ["Behavior", "get", "known", "register"]

@@ -1,0 +1,36 @@
+"""Behaviour base class: acts on a group of vehicles at the behaviour rate by moving their targets."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, ClassVar
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from skyemu.scenario.schema import CarPlayer, DronePlayer
+    from skyemu.sim.simulation import Simulation
+
+
+class Behavior:
+    """One instance per (behaviour name, player group).
+
+    Attributes:
+        sim: the simulation (read ``sim.state``, write ``sim.state.target[idx]``, call ``sim.set_task``).
+        idx: (K,) vehicle indices this instance drives.
+        player: the group's scenario entry (parameters under ``player.behaviorParams``).
+    """
+
+    name: ClassVar[str] = "Behavior"
+    #: Behaviours that drive targets claim them; two claiming behaviours on one group is a scenario error.
+    moves_target: ClassVar[bool] = True
+
+    def __init__(self, sim: Simulation, idx: np.ndarray, player: DronePlayer | CarPlayer) -> None:
+        self.sim = sim
+        self.idx = np.asarray(idx, dtype=np.int64)
+        self.player = player
+
+    def start(self) -> None:
+        """Called once before the first tick."""
+
+    def update(self, t: float, dt: float) -> None:
+        """Called every behaviour tick at simulation time ``t`` (s) with period ``dt`` (s)."""

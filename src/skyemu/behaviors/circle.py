@@ -1,0 +1,50 @@
+"""``CircleTarget``: targets climb, then fly horizontal circles (batched over the group)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from skyemu.behaviors.base import Behavior
+from skyemu.behaviors.registry import register
+from skyemu.scenario.schema import CircleTargetParams
+
+CLIMB_RATE = 3.0  #: m/s of the target while climbing to the circle altitude
+
+
+@register("CircleTarget", description="climb, then fly a horizontal circle")
+class CircleTarget(Behavior):
+    """Each target climbs at 3 m/s to ``altitude`` above its start, while going round a circle of ``radius``
+    at ``speed`` (the start point lies on the circle; the centre is ``radius`` m west of it unless given)."""
+
+    def start(self) -> None:
+        p = self.player.behaviorParams.CircleTarget or CircleTargetParams()
+        self.p = p
+        start = self.sim.state.target[self.idx, 0:3].copy()
+        self.start_pos = start
+        if p.center is not None:
+            self.center = np.tile(np.array([p.center[0], p.center[1]]), (len(self.idx), 1))
+        else:
+            self.center = start[:, 0:2] - np.array([p.radius, 0.0])
+        d = start[:, 0:2] - self.center
+        self.theta0 = np.arctan2(d[:, 1], d[:, 0])
+        self.r = np.hypot(d[:, 0], d[:, 1])
+        self.r[self.r < 1e-6] = p.radius
+        self.t0: float | None = None
+        self.sim.set_tasks(self.idx, "Circle")
+
+    def update(self, t: float, dt: float) -> None:
+        if self.t0 is None:
+            self.t0 = t
+        tr = t - self.t0
+        w = self.p.speed / self.r  # rad/s
+        th = self.theta0 + w * tr
+        tg = self.sim.state.target
+        c, s = np.cos(th), np.sin(th)
+        tg[self.idx, 0] = self.center[:, 0] + self.r * c
+        tg[self.idx, 1] = self.center[:, 1] + self.r * s
+        climb = np.minimum(self.p.altitude, CLIMB_RATE * tr)
+        tg[self.idx, 2] = self.start_pos[:, 2] + climb
+        tg[self.idx, 3] = -self.r * w * s
+        tg[self.idx, 4] = self.r * w * c
+        tg[self.idx, 5] = np.where(climb < self.p.altitude, CLIMB_RATE, 0.0)
+        tg[self.idx, 6] = th + np.pi / 2  # face along the circle

@@ -1,0 +1,43 @@
+"""Behaviour registry: names (the original script names among them) -> behaviour classes."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import TYPE_CHECKING
+
+from skyemu.scenario.scripts import register_script_name
+
+if TYPE_CHECKING:
+    from skyemu.behaviors.base import Behavior
+
+_REGISTRY: dict[str, type[Behavior]] = {}
+
+
+def register(name: str, *aliases: str, description: str = "") -> Callable[[type[Behavior]], type[Behavior]]:
+    """Class decorator: make a behaviour available under ``name`` (and ``aliases``) in ``algorithmScripts``.
+
+    Example::
+
+        @register("MyPlanner")
+        class MyPlanner(Behavior):
+            def update(self, t): ...
+    """
+
+    def deco(cls: type[Behavior]) -> type[Behavior]:
+        for n in (name, *aliases):
+            _REGISTRY[n] = cls
+            register_script_name("algorithmScripts", n, description or (cls.__doc__ or "").split("\n")[0])
+        cls.name = name
+        return cls
+
+    return deco
+
+
+def get(name: str) -> type[Behavior] | None:
+    """The behaviour class registered as ``name``, or ``None`` (inert or unknown names)."""
+    return _REGISTRY.get(name)
+
+
+def known() -> list[str]:
+    """Every registered behaviour name."""
+    return sorted(_REGISTRY)

@@ -1,0 +1,187 @@
+"""The ``skyemu`` command line (typer).
+
+Every user error (bad scenario, bad option) prints one clear message and exits with status 2; no
+traceback reaches the user for a bad input.
+"""
+
+from __future__ import annotations
+
+import json
+import signal
+import sys
+from pathlib import Path
+from typing import Annotated, NoReturn
+
+import typer
+from rich.console import Console
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from skyemu.scenario import Problem, ScenarioError, load_with_warnings
+
+app = typer.Typer(add_completion=False, no_args_is_help=True, help="skyemu: drone fleets + wireless network.")
+net_app = typer.Typer(no_args_is_help=True, help="Network tools: link budget, node exec, cleanup.")
+app.add_typer(net_app, name="net")
+out = Console()
+err = Console(stderr=True)
+
+
+def fail(message: str, code: int = 2) -> NoReturn:
+    """Print ``message`` on stderr and exit with ``code``."""
+    err.print(f"[bold red]error:[/] {message}", highlight=False)
+    raise typer.Exit(code)
+
+
+def _load(path: Path):
+    try:
+        scn, warnings = load_with_warnings(path)
+    except ScenarioError as e:
+        err.print(f"[bold red]{path}: {len(e.problems)} problem(s)[/]", highlight=False)
+        for p in e.problems:
+            err.print(f"  {p}", highlight=False, markup=False)
+        raise typer.Exit(2) from None
+    from skyemu.model.energy_check import energy_warnings
+
+    return scn, warnings + energy_warnings(scn)
+
+
+def _print_warnings(warnings: list[Problem]) -> None:
+    for w in warnings:
+        err.print(f"[yellow]warning:[/] {w}", highlight=False)
+
+
+@app.command()
+def validate(scenario: Annotated[Path, typer.Argument(help="scenario JSON file")]) -> None:
+    """Check a scenario file: print ``ok`` (exit 0) or every problem with its JSON path (exit 2)."""
+    _, warnings = _load(scenario)
+    _print_warnings(warnings)
+    out.print("ok")
+
+
+@app.command()
+def run(
+    scenario: Annotated[Path, typer.Argument(help="scenario JSON file")],
+    out_dir: Annotated[Path | None, typer.Option("--out", help="run folder (default runs/<name>-<UTC time>)")] = None,
+    duration: Annotated[float | None, typer.Option(help="simulated seconds (overrides the scenario)")] = None,
+    seed: Annotated[int | None, typer.Option(help="random seed (overrides the scenario)")] = None,
+    realtime: Annotated[bool, typer.Option("--realtime", help="pace to the wall clock")] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="no progress bar or table")] = False,
+    plots: Annotated[bool, typer.Option("--plots/--no-plots", help="write plots/*.png at the end")] = True,
+) -> None:
+    """Run a scenario headless and write its run folder."""
+    if duration is not None and duration <= 0:
+        fail(f"--duration must be > 0 s (got {duration})")
+    scn, warnings = _load(scenario)
+    _print_warnings(warnings)
+    from skyemu.sim.simulation import Simulation
+
+    if out_dir is not None and out_dir.exists() and any(out_dir.iterdir()):
+        fail(f"--out {out_dir} exists and is not empty; choose a new folder")
+    try:
+        sim = Simulation(scn, out_dir=out_dir, realtime=realtime, seed=seed, duration=duration)
+    except OSError as e:
+        fail(f"cannot create the run folder: {e}")
+    previous = signal.signal(signal.SIGTERM, _sigterm)
+    interrupted = False
+    try:
+        if quiet:
+            summary = sim.run()
+        else:
+            with Progress(
+                TextColumn("[bold]{task.description}"),
+                BarColumn(),
+                TextColumn("{task.completed:.1f}/{task.total:.0f} s"),
+                TimeElapsedColumn(),
+                console=err,
+                transient=True,
+            ) as bar:
+                task = bar.add_task(scn.name, total=sim.duration)
+                summary = sim.run(progress=lambda t: bar.update(task, completed=t))
+    except KeyboardInterrupt:
+        interrupted = True
+        summary = sim.close()
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    if plots and scn.outputs.plots and sim.run_dir is not None:
+        _plots(sim.run_dir)
+    if not quiet:
+        _summary_table(summary)
+    out.print(f"results: {sim.run_dir}")
+    if interrupted:
+        err.print(f"[yellow]interrupted at t = {summary['t_end_s']:.2f} s; the run folder is complete up to then")
+        raise typer.Exit(130)
+
+
+def _sigterm(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
+
+
+def _plots(run_dir: Path) -> None:
+    try:
+        from skyemu.analysis.plots import plot_run
+    except ImportError:
+        return
+    plot_run(run_dir)
+
+
+def _summary_table(summary: dict) -> None:
+    t = Table(title=f"{summary['scenario']}: {summary['t_end_s']:.1f} s simulated")
+    for col in ("vehicle", "distance m", "final battery %", "energy Wh", "max speed m/s", "collisions", "task"):
+        t.add_column(col, justify="right" if col != "vehicle" else "left")
+    for name, v in summary["vehicles"].items():
+        bat = v["final_battery_pct"]
+        t.add_row(
+            name,
+            f"{v['distance_m']:.1f}",
+            "-" if bat is None else f"{bat:.1f}",
+            f"{v['energy_wh']:.2f}",
+            f"{v['max_speed_m_s']:.2f}",
+            str(v["collisions"]),
+            v["final_task"],
+        )
+    out.print(t)
+
+
+@app.command()
+def plot(run_dir: Annotated[Path, typer.Argument(help="a run folder")]) -> None:
+    """(Re)draw the plots of a finished run into RUN_DIR/plots/."""
+    if not (run_dir / "telemetry.parquet").is_file():
+        fail(f"{run_dir} is not a run folder (no telemetry.parquet)")
+    from skyemu.analysis.plots import plot_run
+
+    for p in plot_run(run_dir):
+        out.print(str(p))
+
+
+@net_app.command("link")
+def net_link(
+    distance: Annotated[str, typer.Option(help="comma-separated distances, m (e.g. 1,10,100)")],
+    model: Annotated[str, typer.Option(help="propagation model (Mininet-WiFi spelling)")] = "logDistance",
+    exp: Annotated[float | None, typer.Option(help="path-loss exponent")] = None,
+    txpower: Annotated[float, typer.Option(help="transmit power, dBm")] = 14.0,
+    gain: Annotated[float, typer.Option(help="antenna gain, dBi")] = 5.0,
+    freq: Annotated[float, typer.Option(help="carrier frequency, GHz")] = 2.412,
+    noise: Annotated[float, typer.Option(help="noise floor, dBm")] = -91.0,
+    compat: Annotated[str | None, typer.Option(help="'mininet-wifi' for its truncated RSSI and range")] = None,
+) -> None:
+    """Link budget over the channel model: prints {"range_m": R, "rows": [...]} as JSON."""
+    try:
+        dists = [float(x) for x in distance.split(",") if x.strip()]
+    except ValueError:
+        fail(f"--distance must be numbers separated by commas (got {distance!r})")
+    try:
+        from skyemu.net.linkbudget import link_budget
+    except ImportError:
+        fail("the channel model is not installed in this build")
+    kw = {"exp": exp} if exp is not None else {}
+    try:
+        res = link_budget(model, dists, txpower_dbm=txpower, gain_dbi=gain, freq_ghz=freq, noise_dbm=noise,
+                          compat=compat, **kw)
+    except ValueError as e:
+        fail(str(e))
+    out.print_json(json.dumps(res))
+
+
+def main() -> None:  # pragma: no cover - console entry
+    """Entry point used by ``python -m skyemu``."""
+    sys.exit(app())

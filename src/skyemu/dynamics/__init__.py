@@ -1,0 +1,4 @@
+"""Dynamics: batched rotor/aero forces, battery, wind (compiled NumPy kernels).
+
+Imports model (constant layouts), numpy and numba only; never control, sim, viewer or cli.
+"""

@@ -1,0 +1,250 @@
+"""Compile a resolved :class:`~skyemu.scenario.Scenario` into a :class:`WorldModel` (MuJoCo via ``MjSpec``).
+
+Body layout (relied upon by :mod:`skyemu.sim.state` for zero-copy views): the world body holds every static
+geom (ground, buildings, trees, pads, masts, objects); then one free body per drone, in fleet order, so
+drone i's free joint occupies ``qpos[7i:7i+7]`` and ``qvel[6i:6i+6]``; then one mocap body per car.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from enum import IntEnum
+
+import mujoco
+import numpy as np
+
+from skyemu.model.airframe import ROTOR_XY, Airframe, BatteryParams, airframe, battery_params
+from skyemu.scenario.city import Street, generate_city
+from skyemu.scenario.fleet import VehicleSpec, fleet
+from skyemu.scenario.schema import PAD_THICKNESS, Building, CarPlayer, DronePlayer, Scenario, Tree
+
+_BOX = mujoco.mjtGeom.mjGEOM_BOX
+_CYL = mujoco.mjtGeom.mjGEOM_CYLINDER
+_SPH = mujoco.mjtGeom.mjGEOM_SPHERE
+_PLANE = mujoco.mjtGeom.mjGEOM_PLANE
+
+PAD_RGBA = {
+    "hub": (0.15, 0.35, 0.95, 1.0),  # blue start pads
+    "pickup": (1.0, 0.55, 0.05, 1.0),  # orange package pads
+    "customer": (0.9, 0.1, 0.1, 1.0),  # red customer pads
+    "truck": (0.8, 0.1, 0.1, 1.0),
+    "recharge": (0.1, 0.8, 0.2, 1.0),
+}
+
+
+class GeomKind(IntEnum):
+    """What a MuJoCo geom stands for (``WorldModel.geom_kind``)."""
+
+    GROUND = 0
+    BUILDING = 1
+    TREE = 2
+    PAD = 3
+    MAST = 4
+    OBJECT = 5
+    DRONE = 6
+    CAR = 7
+    PACKAGE = 8
+
+
+#: geom groups (MuJoCo ``geomgroup``) used to filter ray casts and drawing.
+GROUP_STATIC, GROUP_PAD, GROUP_VEHICLE = 0, 1, 2
+
+
+@dataclass(frozen=True)
+class PadInfo:
+    """A compiled pad: top surface centre ``top_w`` (ENU m), kind, geom id."""
+
+    name: str
+    kind: str
+    top_w: tuple[float, float, float]
+    yaw_deg: float
+    size: float
+    geom: int
+
+
+@dataclass
+class WorldModel:
+    """Everything constant about a run: the MuJoCo model and per-vehicle parameters.
+
+    Attributes:
+        mj: the compiled ``MjModel``.
+        vehicles: fleet, drones first (index i < n_drones is drone i), then cars.
+        airframes, batteries: per drone (length ``n_drones``).
+        geom_kind: (ngeom,) :class:`GeomKind` codes; geom_vehicle: (ngeom,) vehicle index or −1.
+        pads: by name. buildings, trees, streets: the expanded static world (for channel LoS, drawing).
+        drone_body0: body id of drone 0 (drone i is ``drone_body0 + i``).
+    """
+
+    scenario: Scenario
+    mj: mujoco.MjModel
+    vehicles: list[VehicleSpec]
+    n_drones: int
+    airframes: list[Airframe]
+    batteries: list[BatteryParams]
+    geom_kind: np.ndarray
+    geom_vehicle: np.ndarray
+    pads: dict[str, PadInfo]
+    buildings: list[Building]
+    trees: list[Tree]
+    streets: list[Street]
+    drone_body0: int
+    car_mocap0: int
+    spawn_pos_w: np.ndarray  #: (N, 3) body origin at start, m
+    spawn_yaw: np.ndarray  #: (N,) rad
+    base_stations: list = field(default_factory=list)
+
+    @property
+    def n(self) -> int:
+        """Number of vehicles."""
+        return len(self.vehicles)
+
+    @property
+    def names(self) -> list[str]:
+        """Vehicle names in state order."""
+        return [v.name for v in self.vehicles]
+
+    def player(self, i: int) -> DronePlayer | CarPlayer:
+        """The player template of vehicle ``i``."""
+        return self.scenario.players[self.vehicles[i].player]
+
+
+def compile_world(scn: Scenario) -> WorldModel:
+    """Build the MuJoCo model of a resolved scenario and the constant per-vehicle parameters."""
+    assert scn.world is not None and scn.spawn is not None, "resolve the scenario first (skyemu.load)"
+    w = scn.world
+    ph = scn.physics
+    spec = mujoco.MjSpec()
+    spec.modelname = scn.name
+    spec.option.timestep = ph.timestep
+    spec.option.gravity = [0.0, 0.0, -ph.gravity]
+    spec.stat.extent = max(w.size)
+    kinds: list[int] = []
+    owners: list[int] = []
+
+    def geom(body: mujoco.MjsBody, kind: GeomKind, owner: int = -1, **kw: object) -> mujoco.MjsGeom:
+        g = body.add_geom(**kw)
+        kinds.append(int(kind))
+        owners.append(owner)
+        return g
+
+    wb = spec.worldbody
+    cx, cy = w.origin[0] + w.size[0] / 2, w.origin[1] + w.size[1] / 2
+    geom(wb, GeomKind.GROUND, name="ground", type=_PLANE, size=[w.size[0] / 2, w.size[1] / 2, 0.1],
+         pos=[cx, cy, 0.0], rgba=[0.35, 0.45, 0.3, 1.0], group=GROUP_STATIC)
+    buildings = list(w.buildings)
+    trees = list(w.trees)
+    streets: list[Street] = []
+    if w.city is not None:
+        layout = generate_city(w.city)
+        buildings += layout.buildings
+        trees += layout.trees
+        streets = layout.streets
+    for k, b in enumerate(buildings):
+        geom(wb, GeomKind.BUILDING, name=b.name or f"building{k}", type=_BOX,
+             size=[b.size[0] / 2, b.size[1] / 2, b.size[2] / 2], pos=[b.center[0], b.center[1], b.size[2] / 2],
+             quat=_yaw_quat(math.radians(b.yaw_deg)), rgba=[0.62, 0.6, 0.58, 1.0], group=GROUP_STATIC)
+    for k, t in enumerate(trees):
+        trunk_h = max(t.height - 1.6 * t.crownRadius, 0.5)
+        geom(wb, GeomKind.TREE, name=f"tree{k}_trunk", type=_CYL, size=[t.trunkRadius, trunk_h / 2, 0],
+             pos=[t.pos[0], t.pos[1], trunk_h / 2], rgba=[0.4, 0.26, 0.13, 1.0], group=GROUP_STATIC)
+        geom(wb, GeomKind.TREE, name=f"tree{k}_crown", type=_SPH, size=[t.crownRadius, 0, 0],
+             pos=[t.pos[0], t.pos[1], t.height - t.crownRadius], rgba=[0.15, 0.5, 0.15, 1.0], group=GROUP_STATIC)
+    pad_geoms: dict[str, int] = {}
+    for p in w.pads:
+        pad_geoms[p.name] = len(kinds)
+        geom(wb, GeomKind.PAD, name=f"pad_{p.name}", type=_BOX, size=[p.size / 2, p.size / 2, PAD_THICKNESS / 2],
+             pos=[p.pos[0], p.pos[1], p.pos[2] + PAD_THICKNESS / 2], quat=_yaw_quat(math.radians(p.yaw_deg)),
+             rgba=list(PAD_RGBA[p.kind]), group=GROUP_PAD)
+    for bs in w.baseStations:
+        geom(wb, GeomKind.MAST, name=f"mast_{bs.name}", type=_CYL, size=[0.3, bs.mastHeight / 2, 0],
+             pos=[bs.pos[0], bs.pos[1], bs.pos[2] + bs.mastHeight / 2], rgba=[0.7, 0.7, 0.75, 1.0],
+             group=GROUP_STATIC)
+    for k, o in enumerate(w.objects):
+        typ = _CYL if o.kind == "cylinder" else _BOX
+        size = [o.size[0] / 2, o.size[2] / 2, 0] if typ == _CYL else [o.size[0] / 2, o.size[1] / 2, o.size[2] / 2]
+        geom(wb, GeomKind.OBJECT, name=o.name or f"object{k}", type=typ, size=size,
+             pos=[o.pos[0], o.pos[1], o.pos[2] + o.size[2] / 2], quat=_yaw_quat(math.radians(o.yaw_deg)),
+             rgba=[0.5, 0.4, 0.3, 1.0], group=GROUP_STATIC)
+
+    vehicles = sorted(fleet(scn), key=lambda v: v.kind != "drone")  # drones first, stable
+    n_drones = sum(v.kind == "drone" for v in vehicles)
+    pad_top = {p.name: p.pos[2] + PAD_THICKNESS for p in w.pads}
+    airframes: list[Airframe] = []
+    batteries: list[BatteryParams] = []
+    spawn = np.zeros((len(vehicles), 3))
+    spawn_yaw = np.zeros(len(vehicles))
+    for i, v in enumerate(vehicles):
+        spawn_yaw[i] = math.radians(v.yaw_deg)
+        player = scn.players[v.player]
+        if isinstance(player, DronePlayer):
+            af = airframe(player.playerFeatures, ph.airDensity)
+            airframes.append(af)
+            batteries.append(battery_params(player.playerFeatures, af, scn.battery, ph.gravity, ph.airDensity))
+            spawn[i] = (v.pos_w[0], v.pos_w[1], pad_top[v.pad] + af.half_size[2] + 0.002)
+            _add_drone(spec, geom, i, v, af, spawn[i], spawn_yaw[i])
+        else:
+            assert isinstance(player, CarPlayer)
+            spawn[i] = (v.pos_w[0], v.pos_w[1], pad_top[v.pad] - PAD_THICKNESS)
+            _add_car(spec, geom, i, v, spawn[i], spawn_yaw[i])
+    mj = spec.compile()
+    assert mj.ngeom == len(kinds)
+    pads = {
+        p.name: PadInfo(p.name, p.kind, (p.pos[0], p.pos[1], pad_top[p.name]), p.yaw_deg, p.size, pad_geoms[p.name])
+        for p in w.pads
+    }
+    drone_body0 = mujoco.mj_name2id(mj, mujoco.mjtObj.mjOBJ_BODY, vehicles[0].name) if n_drones else -1
+    car_mocap0 = (
+        int(mj.body_mocapid[mujoco.mj_name2id(mj, mujoco.mjtObj.mjOBJ_BODY, vehicles[n_drones].name)])
+        if len(vehicles) > n_drones
+        else -1
+    )
+    return WorldModel(
+        scenario=scn,
+        mj=mj,
+        vehicles=vehicles,
+        n_drones=n_drones,
+        airframes=airframes,
+        batteries=batteries,
+        geom_kind=np.asarray(kinds, dtype=np.int8),
+        geom_vehicle=np.asarray(owners, dtype=np.int32),
+        pads=pads,
+        buildings=buildings,
+        trees=trees,
+        streets=streets,
+        drone_body0=drone_body0,
+        car_mocap0=car_mocap0,
+        spawn_pos_w=spawn,
+        spawn_yaw=spawn_yaw,
+        base_stations=list(w.baseStations),
+    )
+
+
+def _add_drone(spec: mujoco.MjSpec, geom, i: int, v: VehicleSpec, af: Airframe, pos: np.ndarray, yaw: float) -> None:
+    """A free body with explicit mass/inertia, a collision box and four rotor discs."""
+    body = spec.worldbody.add_body(name=v.name, pos=pos.tolist(), quat=_yaw_quat(yaw))
+    body.mass = af.mass
+    body.inertia = list(af.inertia)
+    body.ipos = [0.0, 0.0, 0.0]
+    body.explicitinertial = True
+    body.add_freejoint(name=f"{v.name}_free")
+    hx, hy, hz = af.half_size
+    geom(body, GeomKind.DRONE, i, name=f"{v.name}_body", type=_BOX, size=[hx, hy, hz], mass=0,
+         rgba=[0.15, 0.15, 0.18, 1.0], group=GROUP_VEHICLE)
+    a = af.arm / math.sqrt(2)
+    for k, (rx, ry) in enumerate(ROTOR_XY):
+        geom(body, GeomKind.DRONE, i, name=f"{v.name}_rotor{k}", type=_CYL,
+             size=[af.rotor_radius, 0.015 * af.arm + 0.005, 0], pos=[rx * a, ry * a, hz * 0.6], mass=0,
+             rgba=[0.8, 0.8, 0.85, 0.6], group=GROUP_VEHICLE)
+
+
+def _add_car(spec: mujoco.MjSpec, geom, i: int, v: VehicleSpec, pos: np.ndarray, yaw: float) -> None:
+    """A kinematic (mocap) box body for a car/truck; its base at ``pos``."""
+    body = spec.worldbody.add_body(name=v.name, pos=pos.tolist(), quat=_yaw_quat(yaw), mocap=True)
+    geom(body, GeomKind.CAR, i, name=f"{v.name}_body", type=_BOX, size=[3.0, 1.2, 1.1], pos=[0, 0, 1.2],
+         rgba=[0.1, 0.25, 0.8, 1.0], group=GROUP_VEHICLE)
+
+
+def _yaw_quat(yaw: float) -> list[float]:
+    """Scalar-first quaternion of a rotation by ``yaw`` rad about +z."""
+    return [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]

@@ -1,0 +1,9 @@
+"""Run: WorldState arrays, the tick pipeline, clocks (fast / real time), recorder, contacts, ledger.
+
+May import scenario, model, dynamics, control, sensors, behaviors, net; never viewer or cli.
+"""
+
+from skyemu.sim.simulation import Simulation, Stage
+from skyemu.sim.state import WorldState
+
+__all__ = ["Simulation", "Stage", "WorldState"]

@@ -1,0 +1,102 @@
+"""Collisions from MuJoCo contacts: which vehicles touch what, and collision events on contact onset.
+
+A contact of a drone with the ground or a pad at a relative speed below :data:`LANDING_SPEED` is a landing,
+not a collision. Every other drone contact (building, tree, mast, object, another vehicle, or the ground at
+speed) is a collision, counted once per onset of contact with that other body.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from skyemu.model.world import GeomKind
+from skyemu.sim.state import WorldState
+
+LANDING_SPEED = 1.5  #: m/s; slower touchdowns on ground/pads are landings
+
+
+class ContactMonitor:
+    """Scans ``MjData.contact`` (vectorised) at the behaviour rate.
+
+    Attributes:
+        in_contact: (D,) bool, drone touches anything.
+    """
+
+    def __init__(self, state: WorldState, emit: Callable[..., Any]) -> None:
+        self.state = state
+        self.emit = emit
+        m = state.model
+        self.kind = m.geom_kind
+        self.owner = m.geom_vehicle
+        self.body = state.model.mj.geom_bodyid
+        self.nd = m.n_drones
+        self.in_contact = np.zeros(self.nd, dtype=np.bool_)
+        self.active: set[tuple[int, int]] = set()  # (drone, other body) pairs in collision
+
+    def update(self, t: float) -> None:
+        """Refresh ``in_contact`` and emit collision events for new contacts."""
+        d = self.state.data
+        n = d.ncon
+        self.in_contact[:] = False
+        if n == 0:
+            self.active.clear()
+            return
+        g = d.contact.geom[:n]
+        kinds = self.kind[g]
+        owners = self.owner[g]
+        is_drone = kinds == GeomKind.DRONE
+        rows = np.nonzero(is_drone.any(axis=1))[0]
+        if rows.size == 0:
+            self.active.clear()
+            return
+        # orient every row so column 0 is a drone geom
+        swap = ~is_drone[rows, 0]
+        g = g[rows]
+        g[swap] = g[swap][:, ::-1]
+        drone = self.owner[g[:, 0]]
+        other_kind = self.kind[g[:, 1]]
+        other_owner = self.owner[g[:, 1]]
+        self.in_contact[drone] = True
+        vel = self.state.vel_w
+        v_other = np.zeros((len(rows), 3))
+        od = (other_owner >= 0) & (other_owner < self.nd)
+        v_other[od] = vel[other_owner[od]]
+        rel = np.linalg.norm(vel[drone] - v_other, axis=1)
+        soft = np.isin(other_kind, (GeomKind.GROUND, GeomKind.PAD)) & (rel < LANDING_SPEED)
+        now: set[tuple[int, int]] = set()
+        hits = np.nonzero(~soft)[0]
+        for r in hits:
+            key = (int(drone[r]), int(self.body[g[r, 1]]))
+            if key in now:
+                continue
+            now.add(key)
+            if key in self.active:
+                continue
+            self._emit(t, rows[r], int(drone[r]), int(g[r, 1]), int(other_kind[r]), int(other_owner[r]), float(rel[r]))
+        # a pair stays active while in contact at all (even softly), so one crash counts once
+        for r in np.nonzero(soft)[0]:
+            key = (int(drone[r]), int(self.body[g[r, 1]]))
+            if key in self.active:
+                now.add(key)
+        self.active = now
+        del owners
+
+    def _emit(self, t: float, row: int, drone: int, geom: int, kind: int, owner: int, rel: float) -> None:
+        st = self.state
+        names = st.model.names
+        self.state.collisions[drone] += 1
+        other = names[owner] if owner >= 0 else (st.model.mj.geom(geom).name or GeomKind(kind).name.lower())
+        if owner >= 0 and owner < st.model.n_drones:
+            st.collisions[owner] += 1
+        pos = st.data.contact.pos[row]
+        self.emit(
+            "collision",
+            vehicle=names[drone],
+            other=other,
+            other_kind=GeomKind(kind).name.lower(),
+            pos=[round(float(x), 3) for x in pos],
+            rel_speed=round(rel, 3),
+        )

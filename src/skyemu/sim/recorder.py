@@ -1,0 +1,155 @@
+"""Run folder writer: resolved scenario, telemetry (Parquet row groups), events (JSON lines), summary.
+
+Telemetry rows are buffered in preallocated column arrays and written as one Parquet row group every
+``outputs.flushInterval`` simulated seconds (≤ 5 s), so an interrupted run keeps what it had; closing (also on
+Ctrl-C, SIGTERM or an exception, see :class:`skyemu.sim.simulation.Simulation`) writes the footer.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from skyemu.sim.state import WorldState
+
+FLOAT_COLUMNS = (
+    "x", "y", "z", "vx", "vy", "vz", "roll_deg", "pitch_deg", "yaw_deg", "speed", "altitude",
+    "battery_pct", "battery_v", "power_w", "target_x", "target_y", "target_z",
+)  # fmt: skip
+
+
+def euler_deg(quat: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Roll, pitch, yaw (ZYX, degrees) of scalar-first quaternions ``quat`` (N, 4)."""
+    w, x, y, z = quat[:, 0], quat[:, 1], quat[:, 2], quat[:, 3]
+    roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    pitch = np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0))
+    yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return np.degrees(roll), np.degrees(pitch), np.degrees(yaw)
+
+
+class Recorder:
+    """Writes one run folder.
+
+    Args:
+        out_dir: the run folder (created).
+        state: the run's state (names, kinds from its model).
+        resolved: the resolved scenario as a JSON-able dict.
+        telemetry_rate: Hz; flush_interval: simulated seconds per row group.
+    """
+
+    def __init__(self, out_dir: Path, state: WorldState, resolved: dict[str, Any], telemetry_rate: float,
+                 flush_interval: float) -> None:
+        self.dir = Path(out_dir)
+        self.dir.mkdir(parents=True, exist_ok=True)
+        (self.dir / "scenario.resolved.json").write_text(json.dumps(resolved, indent=2))
+        self.state = state
+        model = state.model
+        self.n = model.n
+        self.names = np.array(model.names)
+        self.kinds = np.array([v.kind for v in model.vehicles])
+        self.rows_per_group = self.n * max(1, int(round(flush_interval * telemetry_rate)))
+        self._alloc()
+        self._writer: pq.ParquetWriter | None = None
+        self._events = open(self.dir / "events.jsonl", "w", buffering=1, encoding="utf-8")  # noqa: SIM115
+        self.n_events = 0
+        self.closed = False
+
+    def _alloc(self) -> None:
+        r = self.rows_per_group
+        self.cols = {c: np.empty(r) for c in FLOAT_COLUMNS}
+        self.t = np.empty(r)
+        self.vi = np.empty(r, dtype=np.int32)  # vehicle index
+        self.task = np.empty(r, dtype=np.int32)
+        self.coll = np.empty(r, dtype=np.int32)
+        self.armed = np.empty(r, dtype=np.bool_)
+        self.k = 0
+
+    # ------------------------------------------------------------------------------------- telemetry
+    def telemetry(self, t: float) -> None:
+        """Append one row per vehicle at simulation time ``t`` (s)."""
+        st = self.state
+        nd = st.model.n_drones
+        n = self.n
+        if self.k + n > self.rows_per_group:
+            self.flush()
+        s = slice(self.k, self.k + n)
+        pos = st.all_pos_w()
+        vel = st.all_vel_w()
+        roll, pitch, yaw = euler_deg(st.all_quat_w())
+        c = self.cols
+        c["x"][s], c["y"][s], c["z"][s] = pos[:, 0], pos[:, 1], pos[:, 2]
+        c["vx"][s], c["vy"][s], c["vz"][s] = vel[:, 0], vel[:, 1], vel[:, 2]
+        c["roll_deg"][s], c["pitch_deg"][s], c["yaw_deg"][s] = roll, pitch, yaw
+        c["speed"][s] = np.sqrt((vel * vel).sum(axis=1))
+        c["altitude"][s] = pos[:, 2]
+        for key, src in (("battery_pct", st.soc * 100.0), ("battery_v", st.voltage_v), ("power_w", st.power_w)):
+            c[key][self.k : self.k + nd] = src
+            c[key][self.k + nd : self.k + n] = math.nan
+        c["target_x"][s], c["target_y"][s], c["target_z"][s] = st.target[:, 0], st.target[:, 1], st.target[:, 2]
+        self.t[s] = t
+        self.vi[s] = np.arange(n)
+        self.task[s] = st.task
+        self.coll[s] = st.collisions
+        self.armed[self.k : self.k + nd] = st.armed
+        self.armed[self.k + nd : self.k + n] = False
+        self.k += n
+
+    def flush(self) -> None:
+        """Write the buffered rows as one row group."""
+        if self.k == 0:
+            return
+        k = self.k
+        names = self.state.task_names
+        vi = self.vi[:k]
+        cols: dict[str, pa.Array] = {
+            "t": pa.array(self.t[:k]),
+            "vehicle": pa.array(self.names[vi], type=pa.string()),
+            "kind": pa.array(self.kinds[vi], type=pa.string()),
+        }
+        cols.update({c: pa.array(v[:k]) for c, v in self.cols.items()})
+        cols["task"] = pa.array(np.array(names, dtype=object)[self.task[:k]], type=pa.string())
+        cols["collisions"] = pa.array(self.coll[:k])
+        cols["armed"] = pa.array(self.armed[:k])
+        table = pa.table(cols)
+        if self._writer is None:
+            self._writer = pq.ParquetWriter(self.dir / "telemetry.parquet", table.schema, compression="zstd")
+        self._writer.write_table(table)
+        self.k = 0
+        self._events.flush()
+
+    # ---------------------------------------------------------------------------------------- events
+    def event(self, t: float, kind: str, **fields: Any) -> None:
+        """Append one event line ``{"t": …, "event": kind, …}``."""
+        rec = {"t": round(t, 6), "event": kind, **fields}
+        self._events.write(json.dumps(rec, default=_jsonable) + "\n")
+        self.n_events += 1
+
+    # ----------------------------------------------------------------------------------------- close
+    def close(self, summary: dict[str, Any]) -> None:
+        """Flush, write ``summary.json`` and close every file (idempotent)."""
+        if self.closed:
+            return
+        self.closed = True
+        try:
+            self.flush()
+        finally:
+            if self._writer is not None:
+                self._writer.close()
+            self._events.close()
+            (self.dir / "summary.json").write_text(json.dumps(summary, indent=2, default=_jsonable))
+
+
+def _jsonable(x: Any) -> Any:
+    if isinstance(x, np.generic):
+        return x.item()
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    raise TypeError(f"not JSON serialisable: {type(x)}")

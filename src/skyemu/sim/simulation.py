@@ -1,0 +1,296 @@
+"""The run loop: a fixed physics step and an ordered list of named stages at rates dividing it.
+
+Default tick (physics 250 Hz): ``behaviors`` (50 Hz: behaviours move targets, arming, contacts) →
+``control`` (250 Hz: cascaded controller → rotor thrust set-points) → ``rotors`` (every step: motor lag,
+thrust, drag, wind → ``xfrc_applied``) → ``physics`` (``mj_step``) → ``battery`` → ``telemetry`` (10 Hz) → any
+stage added with :meth:`Simulation.add_stage` (sensors, network, viewer) at its rate.
+"""
+
+from __future__ import annotations
+
+import datetime as dt_
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from skyemu import behaviors
+from skyemu.control.multirotor import cascade, default_gains
+from skyemu.dynamics.battery import OCV_SOC, battery_step
+from skyemu.dynamics.rotors import rotor_forces
+from skyemu.dynamics.wind import Wind
+from skyemu.model.world import WorldModel, compile_world
+from skyemu.scenario.schema import Scenario
+from skyemu.sim.clock import Pacer
+from skyemu.sim.contacts import ContactMonitor
+from skyemu.sim.ledger import Ledger
+from skyemu.sim.recorder import Recorder
+from skyemu.sim.state import WorldState
+
+ARM_DISTANCE = 0.25  #: m; a grounded drone arms when its target is farther than this
+REST_SPEED = 0.3  #: m/s; a grounded drone slower than this with a near target disarms
+
+
+@dataclass
+class Stage:
+    """A named step of the tick, run every ``every`` physics steps."""
+
+    name: str
+    every: int
+    fn: Callable[[], None]
+
+
+class Simulation:
+    """A run of a scenario.
+
+    Args:
+        scenario: a resolved scenario (:func:`skyemu.load`).
+        out_dir: run folder; default ``<outputs.dir>/<name>-<UTC timestamp>``. Ignored when ``record`` is False.
+        record: write the run folder (telemetry, events, summary).
+        realtime: pace to the wall clock (``speed`` × real time).
+        seed, duration: override the scenario's.
+
+    Use :meth:`step` / :meth:`run`, read :attr:`state` (arrays) and :attr:`events`, then :meth:`close`
+    (or use the simulation as a context manager). Interrupting :meth:`run` (Ctrl-C) still finalises the folder.
+    """
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        *,
+        out_dir: str | Path | None = None,
+        record: bool = True,
+        realtime: bool = False,
+        speed: float = 1.0,
+        seed: int | None = None,
+        duration: float | None = None,
+        model: WorldModel | None = None,
+    ) -> None:
+        updates: dict[str, Any] = {}
+        if seed is not None:
+            updates["seed"] = seed
+        if duration is not None:
+            updates["duration"] = duration
+        self.scenario = scenario.model_copy(update=updates) if updates else scenario
+        scn = self.scenario
+        self.model = model if model is not None else compile_world(scn)
+        self.state = WorldState(self.model)
+        ph = scn.physics
+        self.dt = ph.timestep
+        self.g = ph.gravity
+        self.t = 0.0
+        self.k = 0
+        self.duration = scn.duration
+        self.gains = default_gains()
+        self.events: list[dict[str, Any]] = []
+        seeds = np.random.SeedSequence(scn.seed).spawn(8)
+        self.rngs = [np.random.default_rng(s) for s in seeds]  #: [0] wind, [1..] for later stages
+        nd = self.model.n_drones
+        w = ph.wind
+        self.wind = Wind(nd, w.velocity, w.turbulence.intensity, w.turbulence.timeScale, self.rngs[0])
+        self.ground_effect = ph.groundEffect
+        self.ledger = Ledger(self.state)
+        self.contacts = ContactMonitor(self.state, self.emit)
+        self.closed = False
+        self.interrupted = False
+        self.pacer = Pacer(1.0 / ph.behaviorRate, speed) if realtime else None
+        self.recorder: Recorder | None = None
+        if record:
+            self.run_dir = Path(out_dir) if out_dir else _default_dir(scn)
+            self.recorder = Recorder(self.run_dir, self.state, scn.model_dump(mode="json"), ph.telemetryRate,
+                                     scn.outputs.flushInterval)
+        else:
+            self.run_dir = None
+        self.behaviors = self._make_behaviors()
+        self.control_every = self._every(ph.controlRate)
+        self.behavior_every = self._every(ph.behaviorRate)
+        self.stages: list[Stage] = [
+            Stage("behaviors", self.behavior_every, self._stage_behaviors),
+            Stage("control", self.control_every, self._stage_control),
+            Stage("rotors", 1, self._stage_rotors),
+            Stage("physics", 1, self._stage_physics),
+            Stage("battery", 1, self._stage_battery),
+        ]
+        if self.recorder is not None:
+            self.stages.append(Stage("telemetry", self._every(ph.telemetryRate), self._stage_telemetry))
+        for b in self.behaviors:
+            b.start()
+        self.emit("run_start", scenario=scn.name, seed=scn.seed, vehicles=self.model.names)
+
+    # ----------------------------------------------------------------------------------------- set-up
+    def _every(self, rate_hz: float) -> int:
+        return max(1, int(round(1.0 / (rate_hz * self.dt))))
+
+    def _make_behaviors(self) -> list[behaviors.Behavior]:
+        out: list[behaviors.Behavior] = []
+        vehicle_player = np.array([v.player for v in self.model.vehicles])
+        for pi, player in enumerate(self.scenario.players):
+            idx = np.nonzero(vehicle_player == pi)[0]
+            if idx.size == 0:
+                continue
+            for name in player.algorithmScripts:
+                cls = behaviors.get(name)
+                if cls is not None:
+                    out.append(cls(self, idx, player))
+        return out
+
+    def add_stage(self, name: str, fn: Callable[[], None], rate_hz: float | None = None,
+                  after: str | None = None) -> Stage:
+        """Insert a stage running ``fn()`` at ``rate_hz`` (default every step) after stage ``after``
+        (default: at the end). Returns the stage."""
+        stage = Stage(name, 1 if rate_hz is None else self._every(rate_hz), fn)
+        if after is None:
+            self.stages.append(stage)
+        else:
+            pos = next(i for i, s in enumerate(self.stages) if s.name == after)
+            self.stages.insert(pos + 1, stage)
+        return stage
+
+    # ---------------------------------------------------------------------------------------- stages
+    def _stage_behaviors(self) -> None:
+        dtb = self.behavior_every * self.dt
+        self.contacts.update(self.t)
+        for b in self.behaviors:
+            b.update(self.t, dtb)
+        self._arming()
+        self.ledger.track()
+        if self.pacer is not None:
+            self.pacer.pace(self.t)
+
+    def _arming(self) -> None:
+        """Arm controlled drones whose target is away or that fly; disarm those resting near their target."""
+        st = self.state
+        nd = self.model.n_drones
+        if nd == 0:
+            return
+        far = np.linalg.norm(st.target[:nd, 0:3] - st.pos_w, axis=1) > ARM_DISTANCE
+        slow = np.linalg.norm(st.vel_w, axis=1) < REST_SPEED
+        resting = self.contacts.in_contact & slow & ~far
+        alive = st.soc > self.state.B[:, 2]
+        st.armed[:] = st.controlled & alive & ~resting
+
+    def _stage_control(self) -> None:
+        st = self.state
+        nd = self.model.n_drones
+        dtc = self.control_every * self.dt
+        self.wind.step(dtc)
+        cascade(st.P, self.gains, self.g, dtc, st.pos_w, st.quat_w, st.vel_w, st.omega_b, st.target[:nd],
+                st.payload_kg, st.armed, st.vel_int, st.thrust_sp)
+
+    def _stage_rotors(self) -> None:
+        st = self.state
+        rotor_forces(st.P, self.dt, st.thrust_sp, st.omega_rotor, st.pos_w, st.quat_w, st.vel_w, st.omega_b,
+                     self.wind.air_w, self.ground_effect, st.thrust, st.xfrc)
+
+    def _stage_physics(self) -> None:
+        mujoco.mj_step(self.model.mj, self.state.data)
+        self.t = (self.k + 1) * self.dt
+
+    def _stage_battery(self) -> None:
+        st = self.state
+        was = st.armed.copy() if st.armed.any() else None
+        cut = battery_step(st.B, self.dt, st.thrust, st.armed, st.energy_used_j, st.soc, st.power_w,
+                           st.voltage_v, OCV_SOC)
+        if cut and was is not None:
+            for i in np.nonzero(was & ~st.armed)[0]:
+                self.emit("battery_cutoff", vehicle=self.model.names[i], soc_pct=float(st.soc[i] * 100),
+                          pos=[round(float(x), 3) for x in st.pos_w[i]])
+
+    def _stage_telemetry(self) -> None:
+        assert self.recorder is not None
+        self.recorder.telemetry(self.t)
+
+    # -------------------------------------------------------------------------------------- stepping
+    def step(self, n: int = 1) -> None:
+        """Advance ``n`` physics steps (stages before ``physics`` see time t, those after see t + dt)."""
+        stages = self.stages
+        for _ in range(n):
+            k = self.k
+            for s in stages:
+                if k % s.every == 0:
+                    s.fn()
+            self.k = k + 1
+
+    def run(self, until: float | None = None, progress: Callable[[float], None] | None = None) -> dict[str, Any]:
+        """Run to simulated time ``until`` (default: the scenario duration), then close and return the
+        summary. ``progress(t)`` is called about 10 times per simulated second."""
+        end = self.duration if until is None else until
+        n_total = int(round(end / self.dt)) - self.k
+        chunk = max(1, int(round(0.1 / self.dt)))
+        try:
+            done = 0
+            while done < n_total:
+                m = min(chunk, n_total - done)
+                self.step(m)
+                done += m
+                if progress is not None:
+                    progress(self.t)
+        except KeyboardInterrupt:
+            self.interrupted = True
+            self.emit("interrupted", reason="KeyboardInterrupt")
+            raise
+        except BaseException as e:
+            self.interrupted = True
+            self.emit("interrupted", reason=type(e).__name__, message=str(e))
+            raise
+        finally:
+            summary = self.close()
+        return summary
+
+    # ------------------------------------------------------------------------------------ bookkeeping
+    def emit(self, kind: str, **fields: Any) -> None:
+        """Record an event at the current simulation time (in memory and in ``events.jsonl``)."""
+        rec = {"t": round(self.t, 6), "event": kind, **fields}
+        self.events.append(rec)
+        if self.recorder is not None and not self.recorder.closed:
+            self.recorder.event(self.t, kind, **fields)
+
+    def set_task(self, i: int, name: str) -> None:
+        """Change vehicle ``i``'s task label (telemetry ``task`` column); books time and energy; an event."""
+        st = self.state
+        code = st.task_code(name)
+        if st.task[i] == code:
+            return
+        old = st.task_names[st.task[i]]
+        self.ledger.close_task(i, self.t)
+        st.task[i] = code
+        self.emit("task", vehicle=self.model.names[i], task=name, previous=old)
+
+    def set_tasks(self, idx: np.ndarray, name: str) -> None:
+        """:meth:`set_task` for several vehicles."""
+        for i in idx:
+            self.set_task(int(i), name)
+
+    def summary(self) -> dict[str, Any]:
+        """Metrics of the run so far (what ``summary.json`` holds)."""
+        from skyemu.analysis.metrics import run_summary
+
+        return run_summary(self)
+
+    def close(self) -> dict[str, Any]:
+        """Finish the run: book open tasks, write the summary, close files (idempotent)."""
+        if self.closed:
+            return self._summary
+        self.closed = True
+        self.ledger.finish(self.t)
+        self.emit("run_end", t_end=self.t, interrupted=self.interrupted)
+        self._summary = self.summary()
+        if self.recorder is not None:
+            self.recorder.close(self._summary)
+        return self._summary
+
+    def __enter__(self) -> Simulation:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def _default_dir(scn: Scenario) -> Path:
+    stamp = dt_.datetime.now(dt_.UTC).strftime("%Y%m%dT%H%M%S.%fZ")
+    safe = "".join(c if c.isalnum() or c in "-_" else "_" for c in scn.name)
+    return Path(scn.outputs.dir) / f"{safe}-{stamp}"
+

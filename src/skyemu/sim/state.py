@@ -1,0 +1,90 @@
+"""WorldState: every per-tick quantity as preallocated arrays over vehicles.
+
+Drone kinematics are zero-copy views into MuJoCo's ``MjData`` (drones are the first free bodies, see
+:mod:`skyemu.model.world`), so reading ``state.pos_w`` costs nothing and is always current. Index i < n_drones
+is drone i; cars follow. Arrays named ``*_w`` are world-frame ENU, ``*_b`` body-frame FLU.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from skyemu.model.arrays import airframe_matrix, battery_matrix
+from skyemu.model.world import WorldModel
+
+
+class WorldState:
+    """Mutable state of a run.
+
+    Attributes (N = all vehicles, D = drones):
+        data: MuJoCo ``MjData``.
+        pos_w (D, 3) m, quat_w (D, 4) scalar-first, vel_w (D, 3) m/s, omega_b (D, 3) rad/s: views into data.
+        xfrc (D, 6): view of ``xfrc_applied`` rows of the drones (world force N, torque N·m).
+        target (N, 7): target position (m), feed-forward velocity (m/s), yaw (rad) — what controllers chase.
+        armed (D,) bool: motors enabled. controlled (D,) bool: has ``DronePIDControlled``.
+        thrust_sp (D, 4) N, omega_rotor (D, 4) rad/s, thrust (D, 4) N: rotor set-points, speeds, thrusts.
+        vel_int (D, 3): controller integrators. payload_kg (D,): carried mass known to the controller.
+        soc (D,) 0..1, energy_used_j (D,) J, power_w (D,) W, voltage_v (D,) V.
+        task (N,) int: index into ``task_names``. collisions (N,) int: collision count.
+        car_pos_w (C, 3), car_yaw (C,): kinematic cars (mocap bodies).
+    """
+
+    def __init__(self, model: WorldModel) -> None:
+        self.model = model
+        mj = model.mj
+        self.data = mujoco.MjData(mj)
+        d = self.data
+        n, nd = model.n, model.n_drones
+        self.P = airframe_matrix(model.airframes)  #: (D, N_AIRFRAME) constants
+        self.B = battery_matrix(model.batteries)  #: (D, N_BATTERY) constants
+        qpos = d.qpos[: 7 * nd].reshape(nd, 7)
+        qvel = d.qvel[: 6 * nd].reshape(nd, 6)
+        self.pos_w = qpos[:, 0:3]
+        self.quat_w = qpos[:, 3:7]
+        self.vel_w = qvel[:, 0:3]
+        self.omega_b = qvel[:, 3:6]
+        b0 = model.drone_body0 if nd else 1
+        self.xfrc = d.xfrc_applied[b0 : b0 + nd]
+        self.target = np.zeros((n, 7))
+        self.target[:, 0:3] = model.spawn_pos_w
+        self.target[:, 6] = model.spawn_yaw
+        self.armed = np.zeros(nd, dtype=np.bool_)
+        self.controlled = np.zeros(nd, dtype=np.bool_)
+        self.thrust_sp = np.zeros((nd, 4))
+        self.omega_rotor = np.zeros((nd, 4))
+        self.thrust = np.zeros((nd, 4))
+        self.vel_int = np.zeros((nd, 3))
+        self.payload_kg = np.zeros(nd)
+        self.energy_used_j = np.zeros(nd)
+        self.soc = self.B[:, 1].copy() if nd else np.zeros(0)
+        self.power_w = np.zeros(nd)
+        self.voltage_v = np.zeros(nd)
+        self.task = np.zeros(n, dtype=np.int32)
+        self.task_names: list[str] = ["StandBy"]
+        self.collisions = np.zeros(n, dtype=np.int32)
+        nc = n - nd
+        self.car_pos_w = d.mocap_pos[model.car_mocap0 : model.car_mocap0 + nc] if nc else np.zeros((0, 3))
+        self.car_quat_w = d.mocap_quat[model.car_mocap0 : model.car_mocap0 + nc] if nc else np.zeros((0, 4))
+        mujoco.mj_forward(mj, d)
+
+    def task_code(self, name: str) -> int:
+        """Integer code of a task label (registered on first use)."""
+        try:
+            return self.task_names.index(name)
+        except ValueError:
+            self.task_names.append(name)
+            return len(self.task_names) - 1
+
+    def all_pos_w(self) -> np.ndarray:
+        """(N, 3) positions of every vehicle (drones then cars), m (a new array)."""
+        return np.concatenate([self.pos_w, self.car_pos_w], axis=0)
+
+    def all_vel_w(self) -> np.ndarray:
+        """(N, 3) velocities of every vehicle, m/s (cars: 0 until they move)."""
+        nc = self.model.n - self.model.n_drones
+        return np.concatenate([self.vel_w, np.zeros((nc, 3))], axis=0)
+
+    def all_quat_w(self) -> np.ndarray:
+        """(N, 4) orientations (scalar-first) of every vehicle."""
+        return np.concatenate([self.quat_w, self.car_quat_w], axis=0)
