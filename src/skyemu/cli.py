@@ -61,7 +61,9 @@ def validate(scenario: Annotated[Path, typer.Argument(help="scenario JSON file")
 @app.command()
 def run(
     scenario: Annotated[Path, typer.Argument(help="scenario JSON file")],
-    out_dir: Annotated[Path | None, typer.Option("--out", help="run folder (default runs/<name>-<UTC time>)")] = None,
+    out_dir: Annotated[
+        Path | None, typer.Option("--out", help="run folder (default runs/<name>-<UTC time>)")
+    ] = None,
     duration: Annotated[float | None, typer.Option(help="simulated seconds (overrides the scenario)")] = None,
     seed: Annotated[int | None, typer.Option(help="random seed (overrides the scenario)")] = None,
     realtime: Annotated[bool, typer.Option("--realtime", help="pace to the wall clock")] = False,
@@ -108,7 +110,9 @@ def run(
         _summary_table(summary)
     out.print(f"results: {sim.run_dir}")
     if interrupted:
-        err.print(f"[yellow]interrupted at t = {summary['t_end_s']:.2f} s; the run folder is complete up to then")
+        err.print(
+            f"[yellow]interrupted at t = {summary['t_end_s']:.2f} s; the run folder is complete up to then"
+        )
         raise typer.Exit(130)
 
 
@@ -126,7 +130,15 @@ def _plots(run_dir: Path) -> None:
 
 def _summary_table(summary: dict) -> None:
     t = Table(title=f"{summary['scenario']}: {summary['t_end_s']:.1f} s simulated")
-    for col in ("vehicle", "distance m", "final battery %", "energy Wh", "max speed m/s", "collisions", "task"):
+    for col in (
+        "vehicle",
+        "distance m",
+        "final battery %",
+        "energy Wh",
+        "max speed m/s",
+        "collisions",
+        "task",
+    ):
         t.add_column(col, justify="right" if col != "vehicle" else "left")
     for name, v in summary["vehicles"].items():
         bat = v["final_battery_pct"]
@@ -162,7 +174,9 @@ def net_link(
     gain: Annotated[float, typer.Option(help="antenna gain, dBi")] = 5.0,
     freq: Annotated[float, typer.Option(help="carrier frequency, GHz")] = 2.412,
     noise: Annotated[float, typer.Option(help="noise floor, dBm")] = -91.0,
-    compat: Annotated[str | None, typer.Option(help="'mininet-wifi' for its truncated RSSI and range")] = None,
+    compat: Annotated[
+        str | None, typer.Option(help="'mininet-wifi' for its truncated RSSI and range")
+    ] = None,
 ) -> None:
     """Link budget over the channel model: prints {"range_m": R, "rows": [...]} as JSON."""
     try:
@@ -175,8 +189,16 @@ def net_link(
         fail("the channel model is not installed in this build")
     kw = {"exp": exp} if exp is not None else {}
     try:
-        res = link_budget(model, dists, txpower_dbm=txpower, gain_dbi=gain, freq_ghz=freq, noise_dbm=noise,
-                          compat=compat, **kw)
+        res = link_budget(
+            model,
+            dists,
+            txpower_dbm=txpower,
+            gain_dbi=gain,
+            freq_ghz=freq,
+            noise_dbm=noise,
+            compat=compat,
+            **kw,
+        )
     except ValueError as e:
         fail(str(e))
     out.print_json(json.dumps(res))

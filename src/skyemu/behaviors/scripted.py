@@ -93,7 +93,9 @@ class ScriptedTarget(Behavior):
         assert mv.pos is not None
         return np.array(mv.pos, dtype=float)
 
-    def _advance(self, j: int, i: int, mv: TargetMove, t: float, dt: float, row: np.ndarray, pos: np.ndarray) -> bool:
+    def _advance(
+        self, j: int, i: int, mv: TargetMove, t: float, dt: float, row: np.ndarray, pos: np.ndarray
+    ) -> bool:
         m = self.movers[j]
         if mv.do == "wait":
             assert mv.duration is not None

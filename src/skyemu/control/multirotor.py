@@ -35,11 +35,22 @@ from skyemu.model.arrays import (
 )
 
 # Gain vector layout (units: 1/s for P position/velocity, 1/s² for I, rad/s per rad, 1/s for rate).
-K_POS_XY, K_POS_Z, K_VEL_XY, K_VEL_Z, KI_VEL_XY, KI_VEL_Z, K_ATT_RP, K_ATT_YAW, K_RATE_RP, K_RATE_YAW, MAX_RATE_RP = range(
-    11
-)
+(
+    K_POS_XY,
+    K_POS_Z,
+    K_VEL_XY,
+    K_VEL_Z,
+    KI_VEL_XY,
+    KI_VEL_Z,
+    K_ATT_RP,
+    K_ATT_YAW,
+    K_RATE_RP,
+    K_RATE_YAW,
+    MAX_RATE_RP,
+) = range(11)
 N_GAINS = 11
 INTEGRATE_RADIUS = 1.0  #: m; velocity integrators run only within this distance of the target…
+BRAKE_FRACTION = 0.6  #: share of the tilt-limited horizontal acceleration planned for braking
 INTEGRATE_SPEED = 0.5  #: m/s …and below this speed (station keeping against wind, payload, model error)
 
 
@@ -81,7 +92,8 @@ def cascade(
     Args:
         P: (N, N_AIRFRAME) constants (:mod:`skyemu.model.arrays`). K: (N_GAINS,) gains.
         g: gravity, m/s². dt: control period, s.
-        pos: (N, 3) m; quat: (N, 4) body→world, scalar first; vel: (N, 3) m/s world; omega_b: (N, 3) rad/s body.
+        pos: (N, 3) m; quat: (N, 4) body→world, scalar first; vel: (N, 3) m/s world;
+        omega_b: (N, 3) rad/s body.
         target: (N, 7) target position (m), feed-forward velocity (m/s), yaw (rad).
         payload: (N,) extra mass carried, kg. armed: (N,) bool; disarmed drones get zero thrust.
         vel_int: (N, 3) velocity-error integrators (updated in place), m/s.
@@ -98,8 +110,16 @@ def cascade(
         # ---- position -> velocity set-point
         tz = min(target[i, 2], P[i, CEILING])
         ex, ey, ez = target[i, 0] - pos[i, 0], target[i, 1] - pos[i, 1], tz - pos[i, 2]
-        vx = K[K_POS_XY] * ex + target[i, 3]
-        vy = K[K_POS_XY] * ey + target[i, 4]
+        # horizontal: "square-root" P controller, so the set-point speed can always be braked within the
+        # tilt-limited deceleration a_h (no overshoot on long moves); linear near the target
+        kp = K[K_POS_XY]
+        a_h = BRAKE_FRACTION * g * math.tan(P[i, MAX_TILT])
+        d = math.sqrt(ex * ex + ey * ey)
+        lin = a_h / (kp * kp)
+        vmag = kp * d if d <= lin else math.sqrt(2.0 * a_h * (d - 0.5 * lin))
+        scale = vmag / d if d > 1e-9 else 0.0
+        vx = scale * ex + target[i, 3]
+        vy = scale * ey + target[i, 4]
         vz = K[K_POS_Z] * ez + target[i, 5]
         vmax = P[i, MAX_SPEED]
         vh = math.sqrt(vx * vx + vy * vy)

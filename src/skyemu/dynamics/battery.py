@@ -11,7 +11,16 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from skyemu.model.arrays import B_AVIONICS, B_CELLS, B_CUTOFF_SOC, B_EFFICIENCY, B_ENERGY, B_INDUCED, B_R_INTERNAL, B_START_SOC
+from skyemu.model.arrays import (
+    B_AVIONICS,
+    B_CELLS,
+    B_CUTOFF_SOC,
+    B_EFFICIENCY,
+    B_ENERGY,
+    B_INDUCED,
+    B_R_INTERNAL,
+    B_START_SOC,
+)
 
 #: LiPo cell open-circuit voltage (V) at SoC 0, 0.1, …, 1.0 (typical discharge curve).
 OCV_SOC = np.array([3.27, 3.69, 3.73, 3.77, 3.79, 3.82, 3.87, 3.92, 3.97, 4.06, 4.20])

@@ -1,8 +1,8 @@
 """Rotor and aerodynamic forces, batched over drones in one compiled kernel.
 
 Per rotor: first-order motor lag on rotor speed ω (time constant ``motorTimeConstant``), speed limited to
-[0, ω_max], thrust T = k_f·ω², reaction torque Q = k_m·ω² (sign σ_i). Body drag: F = −(c_lin + c_quad·|v_r|)·v_r
-with v_r = v − wind (air-relative velocity). Optional ground effect (Cheeseman–Bennett) above the z = 0
+[0, ω_max], thrust T = k_f·ω², reaction torque Q = k_m·ω² (sign σ_i).
+Body drag: F = −(c_lin + c_quad·|v_r|)·v_r with v_r = v − wind (air-relative velocity). Optional ground effect (Cheeseman–Bennett) above the z = 0
 ground plane. The resulting wrench goes to MuJoCo's ``xfrc_applied`` (world frame, at the centre of mass);
 gravity and contacts come from MuJoCo.
 """
@@ -14,7 +14,19 @@ import math
 import numba as nb
 import numpy as np
 
-from skyemu.model.arrays import ARM_A, DRAG_LIN, DRAG_QUAD, KF, KM, OMEGA_MAX, ROTOR_R, SIGMA, SX, SY, TAU_MOTOR
+from skyemu.model.arrays import (
+    ARM_A,
+    DRAG_LIN,
+    DRAG_QUAD,
+    KF,
+    KM,
+    OMEGA_MAX,
+    ROTOR_R,
+    SIGMA,
+    SX,
+    SY,
+    TAU_MOTOR,
+)
 
 ANGULAR_DAMPING = 0.02  #: N·m per rad/s per kg·m² of inertia scale (rotor/airframe rotational drag)
 

@@ -14,7 +14,9 @@ class Wind:
     process with standard deviation σ (``intensity``) and correlation time T (``timeScale``).
     """
 
-    def __init__(self, n: int, mean: tuple[float, float, float], sigma: float, tau: float, rng: np.random.Generator):
+    def __init__(
+        self, n: int, mean: tuple[float, float, float], sigma: float, tau: float, rng: np.random.Generator
+    ):
         self.mean = np.asarray(mean, dtype=float)
         self.sigma = float(sigma)
         self.tau = float(tau)

@@ -1,7 +1,7 @@
 """Warnings when a drone's declared endurance is not what physics gives (original parameters often are not).
 
-Example: the original's 14 kg drone with 3000 mAh × 11.1 V = 33.3 Wh and 20 min declares 99.9 W of hover power,
-but momentum theory needs about 935 W of ideal induced power (rotor radius 0.31 m): the calibrated
+Example: the original's 14 kg drone with 3000 mAh × 11.1 V = 33.3 Wh and 20 min declares 99.9 W of hover
+power, but momentum theory needs about 935 W of ideal induced power (rotor radius 0.31 m): the calibrated
 "efficiency" then exceeds 1 and acts as an empirical scale.
 """
 
@@ -27,12 +27,13 @@ def energy_warnings(scn: Scenario) -> list[Problem]:
             out.append(
                 Problem(
                     f"players[{i}].playerFeatures",
-                    f"{f.maxBatteryCapacity:g} mAh × {f.batteryVoltage:g} V for {f.approxMaxFlightTime:g} min of "
+                    f"{f.maxBatteryCapacity:g} mAh × {f.batteryVoltage:g} V for "
+                    f"{f.approxMaxFlightTime:g} min of "
                     f"hover means {rep.hover_electrical_w:.1f} W, but lifting {f.unladenWeight:g} kg needs "
                     f"{rep.hover_ideal_w:.0f} W of ideal rotor power: implied efficiency "
                     f"{rep.implied_efficiency:.2f} (physical ≤ ~0.7). Keeping the declared endurance; "
                     f"physics (efficiency {scn.battery.efficiency:g}) would give "
-                    f"{rep.physical_endurance_min:.1f} min — set battery.model to \"physical\" for that",
+                    f'{rep.physical_endurance_min:.1f} min — set battery.model to "physical" for that',
                 )
             )
     return out

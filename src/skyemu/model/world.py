@@ -130,8 +130,16 @@ def compile_world(scn: Scenario) -> WorldModel:
 
     wb = spec.worldbody
     cx, cy = w.origin[0] + w.size[0] / 2, w.origin[1] + w.size[1] / 2
-    geom(wb, GeomKind.GROUND, name="ground", type=_PLANE, size=[w.size[0] / 2, w.size[1] / 2, 0.1],
-         pos=[cx, cy, 0.0], rgba=[0.35, 0.45, 0.3, 1.0], group=GROUP_STATIC)
+    geom(
+        wb,
+        GeomKind.GROUND,
+        name="ground",
+        type=_PLANE,
+        size=[w.size[0] / 2, w.size[1] / 2, 0.1],
+        pos=[cx, cy, 0.0],
+        rgba=[0.35, 0.45, 0.3, 1.0],
+        group=GROUP_STATIC,
+    )
     buildings = list(w.buildings)
     trees = list(w.trees)
     streets: list[Street] = []
@@ -141,31 +149,82 @@ def compile_world(scn: Scenario) -> WorldModel:
         trees += layout.trees
         streets = layout.streets
     for k, b in enumerate(buildings):
-        geom(wb, GeomKind.BUILDING, name=b.name or f"building{k}", type=_BOX,
-             size=[b.size[0] / 2, b.size[1] / 2, b.size[2] / 2], pos=[b.center[0], b.center[1], b.size[2] / 2],
-             quat=_yaw_quat(math.radians(b.yaw_deg)), rgba=[0.62, 0.6, 0.58, 1.0], group=GROUP_STATIC)
+        geom(
+            wb,
+            GeomKind.BUILDING,
+            name=b.name or f"building{k}",
+            type=_BOX,
+            size=[b.size[0] / 2, b.size[1] / 2, b.size[2] / 2],
+            pos=[b.center[0], b.center[1], b.size[2] / 2],
+            quat=_yaw_quat(math.radians(b.yaw_deg)),
+            rgba=[0.62, 0.6, 0.58, 1.0],
+            group=GROUP_STATIC,
+        )
     for k, t in enumerate(trees):
         trunk_h = max(t.height - 1.6 * t.crownRadius, 0.5)
-        geom(wb, GeomKind.TREE, name=f"tree{k}_trunk", type=_CYL, size=[t.trunkRadius, trunk_h / 2, 0],
-             pos=[t.pos[0], t.pos[1], trunk_h / 2], rgba=[0.4, 0.26, 0.13, 1.0], group=GROUP_STATIC)
-        geom(wb, GeomKind.TREE, name=f"tree{k}_crown", type=_SPH, size=[t.crownRadius, 0, 0],
-             pos=[t.pos[0], t.pos[1], t.height - t.crownRadius], rgba=[0.15, 0.5, 0.15, 1.0], group=GROUP_STATIC)
+        geom(
+            wb,
+            GeomKind.TREE,
+            name=f"tree{k}_trunk",
+            type=_CYL,
+            size=[t.trunkRadius, trunk_h / 2, 0],
+            pos=[t.pos[0], t.pos[1], trunk_h / 2],
+            rgba=[0.4, 0.26, 0.13, 1.0],
+            group=GROUP_STATIC,
+        )
+        geom(
+            wb,
+            GeomKind.TREE,
+            name=f"tree{k}_crown",
+            type=_SPH,
+            size=[t.crownRadius, 0, 0],
+            pos=[t.pos[0], t.pos[1], t.height - t.crownRadius],
+            rgba=[0.15, 0.5, 0.15, 1.0],
+            group=GROUP_STATIC,
+        )
     pad_geoms: dict[str, int] = {}
     for p in w.pads:
         pad_geoms[p.name] = len(kinds)
-        geom(wb, GeomKind.PAD, name=f"pad_{p.name}", type=_BOX, size=[p.size / 2, p.size / 2, PAD_THICKNESS / 2],
-             pos=[p.pos[0], p.pos[1], p.pos[2] + PAD_THICKNESS / 2], quat=_yaw_quat(math.radians(p.yaw_deg)),
-             rgba=list(PAD_RGBA[p.kind]), group=GROUP_PAD)
+        geom(
+            wb,
+            GeomKind.PAD,
+            name=f"pad_{p.name}",
+            type=_BOX,
+            size=[p.size / 2, p.size / 2, PAD_THICKNESS / 2],
+            pos=[p.pos[0], p.pos[1], p.pos[2] + PAD_THICKNESS / 2],
+            quat=_yaw_quat(math.radians(p.yaw_deg)),
+            rgba=list(PAD_RGBA[p.kind]),
+            group=GROUP_PAD,
+        )
     for bs in w.baseStations:
-        geom(wb, GeomKind.MAST, name=f"mast_{bs.name}", type=_CYL, size=[0.3, bs.mastHeight / 2, 0],
-             pos=[bs.pos[0], bs.pos[1], bs.pos[2] + bs.mastHeight / 2], rgba=[0.7, 0.7, 0.75, 1.0],
-             group=GROUP_STATIC)
+        geom(
+            wb,
+            GeomKind.MAST,
+            name=f"mast_{bs.name}",
+            type=_CYL,
+            size=[0.3, bs.mastHeight / 2, 0],
+            pos=[bs.pos[0], bs.pos[1], bs.pos[2] + bs.mastHeight / 2],
+            rgba=[0.7, 0.7, 0.75, 1.0],
+            group=GROUP_STATIC,
+        )
     for k, o in enumerate(w.objects):
         typ = _CYL if o.kind == "cylinder" else _BOX
-        size = [o.size[0] / 2, o.size[2] / 2, 0] if typ == _CYL else [o.size[0] / 2, o.size[1] / 2, o.size[2] / 2]
-        geom(wb, GeomKind.OBJECT, name=o.name or f"object{k}", type=typ, size=size,
-             pos=[o.pos[0], o.pos[1], o.pos[2] + o.size[2] / 2], quat=_yaw_quat(math.radians(o.yaw_deg)),
-             rgba=[0.5, 0.4, 0.3, 1.0], group=GROUP_STATIC)
+        size = (
+            [o.size[0] / 2, o.size[2] / 2, 0]
+            if typ == _CYL
+            else [o.size[0] / 2, o.size[1] / 2, o.size[2] / 2]
+        )
+        geom(
+            wb,
+            GeomKind.OBJECT,
+            name=o.name or f"object{k}",
+            type=typ,
+            size=size,
+            pos=[o.pos[0], o.pos[1], o.pos[2] + o.size[2] / 2],
+            quat=_yaw_quat(math.radians(o.yaw_deg)),
+            rgba=[0.5, 0.4, 0.3, 1.0],
+            group=GROUP_STATIC,
+        )
 
     vehicles = sorted(fleet(scn), key=lambda v: v.kind != "drone")  # drones first, stable
     n_drones = sum(v.kind == "drone" for v in vehicles)
@@ -180,7 +239,9 @@ def compile_world(scn: Scenario) -> WorldModel:
         if isinstance(player, DronePlayer):
             af = airframe(player.playerFeatures, ph.airDensity)
             airframes.append(af)
-            batteries.append(battery_params(player.playerFeatures, af, scn.battery, ph.gravity, ph.airDensity))
+            batteries.append(
+                battery_params(player.playerFeatures, af, scn.battery, ph.gravity, ph.airDensity)
+            )
             spawn[i] = (v.pos_w[0], v.pos_w[1], pad_top[v.pad] + af.half_size[2] + 0.002)
             _add_drone(spec, geom, i, v, af, spawn[i], spawn_yaw[i])
         else:
@@ -190,7 +251,9 @@ def compile_world(scn: Scenario) -> WorldModel:
     mj = spec.compile()
     assert mj.ngeom == len(kinds)
     pads = {
-        p.name: PadInfo(p.name, p.kind, (p.pos[0], p.pos[1], pad_top[p.name]), p.yaw_deg, p.size, pad_geoms[p.name])
+        p.name: PadInfo(
+            p.name, p.kind, (p.pos[0], p.pos[1], pad_top[p.name]), p.yaw_deg, p.size, pad_geoms[p.name]
+        )
         for p in w.pads
     }
     drone_body0 = mujoco.mj_name2id(mj, mujoco.mjtObj.mjOBJ_BODY, vehicles[0].name) if n_drones else -1
@@ -220,7 +283,9 @@ def compile_world(scn: Scenario) -> WorldModel:
     )
 
 
-def _add_drone(spec: mujoco.MjSpec, geom, i: int, v: VehicleSpec, af: Airframe, pos: np.ndarray, yaw: float) -> None:
+def _add_drone(
+    spec: mujoco.MjSpec, geom, i: int, v: VehicleSpec, af: Airframe, pos: np.ndarray, yaw: float
+) -> None:
     """A free body with explicit mass/inertia, a collision box and four rotor discs."""
     body = spec.worldbody.add_body(name=v.name, pos=pos.tolist(), quat=_yaw_quat(yaw))
     body.mass = af.mass
@@ -229,20 +294,47 @@ def _add_drone(spec: mujoco.MjSpec, geom, i: int, v: VehicleSpec, af: Airframe, 
     body.explicitinertial = True
     body.add_freejoint(name=f"{v.name}_free")
     hx, hy, hz = af.half_size
-    geom(body, GeomKind.DRONE, i, name=f"{v.name}_body", type=_BOX, size=[hx, hy, hz], mass=0,
-         rgba=[0.15, 0.15, 0.18, 1.0], group=GROUP_VEHICLE)
+    geom(
+        body,
+        GeomKind.DRONE,
+        i,
+        name=f"{v.name}_body",
+        type=_BOX,
+        size=[hx, hy, hz],
+        mass=0,
+        rgba=[0.15, 0.15, 0.18, 1.0],
+        group=GROUP_VEHICLE,
+    )
     a = af.arm / math.sqrt(2)
     for k, (rx, ry) in enumerate(ROTOR_XY):
-        geom(body, GeomKind.DRONE, i, name=f"{v.name}_rotor{k}", type=_CYL,
-             size=[af.rotor_radius, 0.015 * af.arm + 0.005, 0], pos=[rx * a, ry * a, hz * 0.6], mass=0,
-             rgba=[0.8, 0.8, 0.85, 0.6], group=GROUP_VEHICLE)
+        geom(
+            body,
+            GeomKind.DRONE,
+            i,
+            name=f"{v.name}_rotor{k}",
+            type=_CYL,
+            size=[af.rotor_radius, 0.015 * af.arm + 0.005, 0],
+            pos=[rx * a, ry * a, hz * 0.6],
+            mass=0,
+            rgba=[0.8, 0.8, 0.85, 0.6],
+            group=GROUP_VEHICLE,
+        )
 
 
 def _add_car(spec: mujoco.MjSpec, geom, i: int, v: VehicleSpec, pos: np.ndarray, yaw: float) -> None:
     """A kinematic (mocap) box body for a car/truck; its base at ``pos``."""
     body = spec.worldbody.add_body(name=v.name, pos=pos.tolist(), quat=_yaw_quat(yaw), mocap=True)
-    geom(body, GeomKind.CAR, i, name=f"{v.name}_body", type=_BOX, size=[3.0, 1.2, 1.1], pos=[0, 0, 1.2],
-         rgba=[0.1, 0.25, 0.8, 1.0], group=GROUP_VEHICLE)
+    geom(
+        body,
+        GeomKind.CAR,
+        i,
+        name=f"{v.name}_body",
+        type=_BOX,
+        size=[3.0, 1.2, 1.1],
+        pos=[0, 0, 1.2],
+        rgba=[0.1, 0.25, 0.8, 1.0],
+        group=GROUP_VEHICLE,
+    )
 
 
 def _yaw_quat(yaw: float) -> list[float]:

@@ -7,7 +7,7 @@ import math
 from skyemu.scenario import scripts
 from skyemu.scenario.city import generate_city
 from skyemu.scenario.errors import Problem
-from skyemu.scenario.schema import G, CarPlayer, DronePlayer, Scenario
+from skyemu.scenario.schema import CarPlayer, DronePlayer, G, Scenario
 
 #: Prefabs of the original project; sensors exist only on prefabs whose name says so.
 KNOWN_PREFABS = (
@@ -40,14 +40,18 @@ def _check_players(scn: Scenario, errors: list[Problem], warnings: list[Problem]
     for i, p in enumerate(scn.players):
         at = f"players[{i}]"
         if p.group in groups:
-            errors.append(Problem(f"{at}.group", f"group '{p.group}' is already used by players[{groups[p.group]}]"))
+            errors.append(
+                Problem(f"{at}.group", f"group '{p.group}' is already used by players[{groups[p.group]}]")
+            )
         groups.setdefault(p.group, i)
         if p.prefabName not in KNOWN_PREFABS:
             errors.append(
-                Problem(f"{at}.prefabName", f"unknown prefab '{p.prefabName}'; known: {', '.join(KNOWN_PREFABS)}")
+                Problem(
+                    f"{at}.prefabName", f"unknown prefab '{p.prefabName}'; known: {', '.join(KNOWN_PREFABS)}"
+                )
             )
         if isinstance(p, DronePlayer) and p.prefabName == "prefabTruckBlue":
-            errors.append(Problem(f"{at}.prefabName", "prefabTruckBlue is a car prefab; set \"type\": \"Car\""))
+            errors.append(Problem(f"{at}.prefabName", 'prefabTruckBlue is a car prefab; set "type": "Car"'))
         if isinstance(p, CarPlayer) and p.prefabName.startswith("prefabDrone"):
             errors.append(Problem(f"{at}.prefabName", f"{p.prefabName} is a drone prefab but type is Car"))
         for key in _SCRIPT_KEYS:
@@ -104,7 +108,9 @@ def _check_players(scn: Scenario, errors: list[Problem], warnings: list[Problem]
                     Problem(f"{at}.algorithmScripts", "no DronePIDControlled: the drone's motors stay off")
                 )
             if p.lidarFeatures is not None and "Lidar" not in p.prefabName:
-                warnings.append(Problem(f"{at}.lidarFeatures", f"{p.prefabName} has no LiDAR holder; ignored"))
+                warnings.append(
+                    Problem(f"{at}.lidarFeatures", f"{p.prefabName} has no LiDAR holder; ignored")
+                )
             if p.depthCameraFeatures is not None and "Camera" not in p.prefabName:
                 warnings.append(
                     Problem(f"{at}.depthCameraFeatures", f"{p.prefabName} has no camera holder; ignored")
@@ -140,14 +146,19 @@ def _check_world(scn: Scenario, errors: list[Problem]) -> None:
     for kind, items in (("pads", w.pads), ("baseStations", w.baseStations)):
         for i, item in enumerate(items):
             if item.name in seen:
-                errors.append(Problem(f"world.{kind}[{i}].name", f"'{item.name}' is already used by {seen[item.name]}"))
+                errors.append(
+                    Problem(f"world.{kind}[{i}].name", f"'{item.name}' is already used by {seen[item.name]}")
+                )
             seen.setdefault(item.name, f"world.{kind}[{i}]")
     boxes = [(f"world.buildings[{i}]", b) for i, b in enumerate(w.buildings)]
     if w.city is not None:
         boxes += [("world.city", b) for b in generate_city(w.city).buildings]
     for i, pad in enumerate(w.pads):
         for where, b in boxes:
-            if _inside_footprint(pad.pos[0], pad.pos[1], b.center, b.size, b.yaw_deg) and pad.pos[2] < b.size[2] - 0.05:
+            if (
+                _inside_footprint(pad.pos[0], pad.pos[1], b.center, b.size, b.yaw_deg)
+                and pad.pos[2] < b.size[2] - 0.05
+            ):
                 errors.append(
                     Problem(
                         f"world.pads[{i}].pos",
@@ -158,7 +169,9 @@ def _check_world(scn: Scenario, errors: list[Problem]) -> None:
                 break
 
 
-def _inside_footprint(x: float, y: float, c: tuple[float, float], s: tuple[float, float, float], yaw_deg: float) -> bool:
+def _inside_footprint(
+    x: float, y: float, c: tuple[float, float], s: tuple[float, float, float], yaw_deg: float
+) -> bool:
     a = math.radians(yaw_deg)
     dx, dy = x - c[0], y - c[1]
     u = math.cos(a) * dx + math.sin(a) * dy
@@ -173,17 +186,25 @@ def _check_spawn(scn: Scenario, errors: list[Problem]) -> None:
     for i, sp in enumerate(scn.spawn or []):
         at = f"spawn[{i}]"
         if sp.group not in groups:
-            errors.append(Problem(f"{at}.group", f"no player has group '{sp.group}'; groups: {', '.join(sorted(groups))}"))
+            errors.append(
+                Problem(
+                    f"{at}.group", f"no player has group '{sp.group}'; groups: {', '.join(sorted(groups))}"
+                )
+            )
         for k, name in enumerate(sp.pads):
             if name not in pads:
                 known = ", ".join(sorted(pads)) or "none (add world.pads)"
                 errors.append(Problem(f"{at}.pads[{k}]", f"pad '{name}' does not exist; pads: {known}"))
             elif name in used:
-                errors.append(Problem(f"{at}.pads[{k}]", f"pad '{name}' is already a start pad of {used[name]}"))
+                errors.append(
+                    Problem(f"{at}.pads[{k}]", f"pad '{name}' is already a start pad of {used[name]}")
+                )
             used.setdefault(name, at)
         if sp.count is not None and sp.count > len(sp.pads):
             errors.append(
-                Problem(f"{at}.count", f"{sp.count} vehicles need {sp.count} pads but {len(sp.pads)} are listed")
+                Problem(
+                    f"{at}.count", f"{sp.count} vehicles need {sp.count} pads but {len(sp.pads)} are listed"
+                )
             )
 
 
@@ -196,10 +217,15 @@ def _check_behaviors(scn: Scenario, errors: list[Problem]) -> None:
             listed = name in p.algorithmScripts
             given = getattr(params, name) is not None
             if listed and not given and name == "ScriptedTarget":
-                errors.append(Problem(f"{at}.behaviorParams.ScriptedTarget", "ScriptedTarget needs its 'moves'"))
+                errors.append(
+                    Problem(f"{at}.behaviorParams.ScriptedTarget", "ScriptedTarget needs its 'moves'")
+                )
             if given and not listed:
                 errors.append(
-                    Problem(f"{at}.behaviorParams.{name}", f"parameters given but '{name}' is not in algorithmScripts")
+                    Problem(
+                        f"{at}.behaviorParams.{name}",
+                        f"parameters given but '{name}' is not in algorithmScripts",
+                    )
                 )
         if params.ScriptedTarget is not None:
             for k, mv in enumerate(params.ScriptedTarget.moves):

@@ -31,7 +31,12 @@ def city_extent(city: City) -> tuple[float, float, float, float]:
     """Bounding rectangle of the city including its outer streets: (xmin, ymin, xmax, ymax), m."""
     pitch = city.blockSize + city.streetWidth
     x0, y0 = city.origin
-    return (x0, y0, x0 + city.blocksX * pitch + city.streetWidth, y0 + city.blocksY * pitch + city.streetWidth)
+    return (
+        x0,
+        y0,
+        x0 + city.blocksX * pitch + city.streetWidth,
+        y0 + city.blocksY * pitch + city.streetWidth,
+    )
 
 
 def generate_city(city: City) -> CityLayout:
@@ -45,7 +50,7 @@ def generate_city(city: City) -> CityLayout:
     rng = np.random.default_rng(city.seed)
     pitch = city.blockSize + city.streetWidth
     x0, y0 = city.origin
-    k = int(round(np.sqrt(city.buildingsPerBlock)))
+    k = round(np.sqrt(city.buildingsPerBlock))
     buildings: list[Building] = []
     for i in range(city.blocksX):
         for j in range(city.blocksY):

@@ -29,7 +29,9 @@ def load_with_warnings(path: str | Path) -> tuple[Scenario, list[Problem]]:
     except UnicodeDecodeError as e:
         raise ScenarioError([Problem("", f"not a UTF-8 text file ({e.reason})")], source=str(p)) from None
     except json.JSONDecodeError as e:
-        raise ScenarioError([Problem("", f"invalid JSON at line {e.lineno} column {e.colno}: {e.msg}")], str(p)) from None
+        raise ScenarioError(
+            [Problem("", f"invalid JSON at line {e.lineno} column {e.colno}: {e.msg}")], str(p)
+        ) from None
     if "name" not in data and isinstance(data, dict):
         data = {**data, "name": p.stem}
     return from_dict(data, source=str(p))
@@ -79,7 +81,9 @@ def default_world(scn: Scenario) -> World:
     One blue hub pad per player group along the south edge, two orange pickup and two red customer pads,
     a few buildings and trees.
     """
-    pads = [Pad(name=f"hub{i + 1}", kind="hub", pos=(30.0 + 12.0 * i, 20.0, 0.0)) for i in range(len(scn.players))]
+    pads = [
+        Pad(name=f"hub{i + 1}", kind="hub", pos=(30.0 + 12.0 * i, 20.0, 0.0)) for i in range(len(scn.players))
+    ]
     pads += [
         Pad(name="pickup1", kind="pickup", pos=(160.0, 40.0, 0.0)),
         Pad(name="pickup2", kind="pickup", pos=(40.0, 160.0, 0.0)),
@@ -101,7 +105,9 @@ def _problem(err: dict[str, Any]) -> Problem:
         part
         for k, part in enumerate(err["loc"])
         # drop the union tag pydantic inserts after players[i]
-        if not (isinstance(part, str) and part in PLAYER_TAGS and k > 0 and isinstance(err["loc"][k - 1], int))
+        if not (
+            isinstance(part, str) and part in PLAYER_TAGS and k > 0 and isinstance(err["loc"][k - 1], int)
+        )
     )
     msg = err["msg"]
     if err["type"] == "extra_forbidden":

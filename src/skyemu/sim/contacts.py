@@ -35,9 +35,16 @@ class ContactMonitor:
         self.nd = m.n_drones
         self.in_contact = np.zeros(self.nd, dtype=np.bool_)
         self.active: set[tuple[int, int]] = set()  # (drone, other body) pairs in collision
+        self.prev_vel = np.zeros((self.nd, 3))  # velocity at the previous scan: the speed before impact
 
     def update(self, t: float) -> None:
         """Refresh ``in_contact`` and emit collision events for new contacts."""
+        try:
+            self._scan(t)
+        finally:
+            self.prev_vel[:] = self.state.vel_w
+
+    def _scan(self, t: float) -> None:
         d = self.state.data
         n = d.ncon
         self.in_contact[:] = False
@@ -46,7 +53,6 @@ class ContactMonitor:
             return
         g = d.contact.geom[:n]
         kinds = self.kind[g]
-        owners = self.owner[g]
         is_drone = kinds == GeomKind.DRONE
         rows = np.nonzero(is_drone.any(axis=1))[0]
         if rows.size == 0:
@@ -60,11 +66,11 @@ class ContactMonitor:
         other_kind = self.kind[g[:, 1]]
         other_owner = self.owner[g[:, 1]]
         self.in_contact[drone] = True
-        vel = self.state.vel_w
+        vel = self.prev_vel
         v_other = np.zeros((len(rows), 3))
         od = (other_owner >= 0) & (other_owner < self.nd)
         v_other[od] = vel[other_owner[od]]
-        rel = np.linalg.norm(vel[drone] - v_other, axis=1)
+        rel = np.linalg.norm(vel[drone] - v_other, axis=1)  # relative speed just before this contact
         soft = np.isin(other_kind, (GeomKind.GROUND, GeomKind.PAD)) & (rel < LANDING_SPEED)
         now: set[tuple[int, int]] = set()
         hits = np.nonzero(~soft)[0]
@@ -75,14 +81,21 @@ class ContactMonitor:
             now.add(key)
             if key in self.active:
                 continue
-            self._emit(t, rows[r], int(drone[r]), int(g[r, 1]), int(other_kind[r]), int(other_owner[r]), float(rel[r]))
+            self._emit(
+                t,
+                rows[r],
+                int(drone[r]),
+                int(g[r, 1]),
+                int(other_kind[r]),
+                int(other_owner[r]),
+                float(rel[r]),
+            )
         # a pair stays active while in contact at all (even softly), so one crash counts once
         for r in np.nonzero(soft)[0]:
             key = (int(drone[r]), int(self.body[g[r, 1]]))
             if key in self.active:
                 now.add(key)
         self.active = now
-        del owners
 
     def _emit(self, t: float, row: int, drone: int, geom: int, kind: int, owner: int, rel: float) -> None:
         st = self.state

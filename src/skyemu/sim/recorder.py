@@ -43,8 +43,14 @@ class Recorder:
         telemetry_rate: Hz; flush_interval: simulated seconds per row group.
     """
 
-    def __init__(self, out_dir: Path, state: WorldState, resolved: dict[str, Any], telemetry_rate: float,
-                 flush_interval: float) -> None:
+    def __init__(
+        self,
+        out_dir: Path,
+        state: WorldState,
+        resolved: dict[str, Any],
+        telemetry_rate: float,
+        flush_interval: float,
+    ) -> None:
         self.dir = Path(out_dir)
         self.dir.mkdir(parents=True, exist_ok=True)
         (self.dir / "scenario.resolved.json").write_text(json.dumps(resolved, indent=2))
@@ -53,7 +59,7 @@ class Recorder:
         self.n = model.n
         self.names = np.array(model.names)
         self.kinds = np.array([v.kind for v in model.vehicles])
-        self.rows_per_group = self.n * max(1, int(round(flush_interval * telemetry_rate)))
+        self.rows_per_group = self.n * max(1, round(flush_interval * telemetry_rate))
         self._alloc()
         self._writer: pq.ParquetWriter | None = None
         self._events = open(self.dir / "events.jsonl", "w", buffering=1, encoding="utf-8")  # noqa: SIM115
@@ -88,10 +94,18 @@ class Recorder:
         c["roll_deg"][s], c["pitch_deg"][s], c["yaw_deg"][s] = roll, pitch, yaw
         c["speed"][s] = np.sqrt((vel * vel).sum(axis=1))
         c["altitude"][s] = pos[:, 2]
-        for key, src in (("battery_pct", st.soc * 100.0), ("battery_v", st.voltage_v), ("power_w", st.power_w)):
+        for key, src in (
+            ("battery_pct", st.soc * 100.0),
+            ("battery_v", st.voltage_v),
+            ("power_w", st.power_w),
+        ):
             c[key][self.k : self.k + nd] = src
             c[key][self.k + nd : self.k + n] = math.nan
-        c["target_x"][s], c["target_y"][s], c["target_z"][s] = st.target[:, 0], st.target[:, 1], st.target[:, 2]
+        c["target_x"][s], c["target_y"][s], c["target_z"][s] = (
+            st.target[:, 0],
+            st.target[:, 1],
+            st.target[:, 2],
+        )
         self.t[s] = t
         self.vi[s] = np.arange(n)
         self.task[s] = st.task

@@ -48,13 +48,13 @@ class Simulation:
 
     Args:
         scenario: a resolved scenario (:func:`skyemu.load`).
-        out_dir: run folder; default ``<outputs.dir>/<name>-<UTC timestamp>``. Ignored when ``record`` is False.
+        out_dir: run folder; default ``<outputs.dir>/<name>-<UTC timestamp>``; unused without ``record``.
         record: write the run folder (telemetry, events, summary).
         realtime: pace to the wall clock (``speed`` × real time).
         seed, duration: override the scenario's.
 
     Use :meth:`step` / :meth:`run`, read :attr:`state` (arrays) and :attr:`events`, then :meth:`close`
-    (or use the simulation as a context manager). Interrupting :meth:`run` (Ctrl-C) still finalises the folder.
+    (or use the simulation as a context manager). Interrupting :meth:`run` (Ctrl-C) finalises the folder.
     """
 
     def __init__(
@@ -100,8 +100,13 @@ class Simulation:
         self.recorder: Recorder | None = None
         if record:
             self.run_dir = Path(out_dir) if out_dir else _default_dir(scn)
-            self.recorder = Recorder(self.run_dir, self.state, scn.model_dump(mode="json"), ph.telemetryRate,
-                                     scn.outputs.flushInterval)
+            self.recorder = Recorder(
+                self.run_dir,
+                self.state,
+                scn.model_dump(mode="json"),
+                ph.telemetryRate,
+                scn.outputs.flushInterval,
+            )
         else:
             self.run_dir = None
         self.behaviors = self._make_behaviors()
@@ -122,7 +127,7 @@ class Simulation:
 
     # ----------------------------------------------------------------------------------------- set-up
     def _every(self, rate_hz: float) -> int:
-        return max(1, int(round(1.0 / (rate_hz * self.dt))))
+        return max(1, round(1.0 / (rate_hz * self.dt)))
 
     def _make_behaviors(self) -> list[behaviors.Behavior]:
         out: list[behaviors.Behavior] = []
@@ -137,8 +142,9 @@ class Simulation:
                     out.append(cls(self, idx, player))
         return out
 
-    def add_stage(self, name: str, fn: Callable[[], None], rate_hz: float | None = None,
-                  after: str | None = None) -> Stage:
+    def add_stage(
+        self, name: str, fn: Callable[[], None], rate_hz: float | None = None, after: str | None = None
+    ) -> Stage:
         """Insert a stage running ``fn()`` at ``rate_hz`` (default every step) after stage ``after``
         (default: at the end). Returns the stage."""
         stage = Stage(name, 1 if rate_hz is None else self._every(rate_hz), fn)
@@ -177,13 +183,38 @@ class Simulation:
         nd = self.model.n_drones
         dtc = self.control_every * self.dt
         self.wind.step(dtc)
-        cascade(st.P, self.gains, self.g, dtc, st.pos_w, st.quat_w, st.vel_w, st.omega_b, st.target[:nd],
-                st.payload_kg, st.armed, st.vel_int, st.thrust_sp)
+        cascade(
+            st.P,
+            self.gains,
+            self.g,
+            dtc,
+            st.pos_w,
+            st.quat_w,
+            st.vel_w,
+            st.omega_b,
+            st.target[:nd],
+            st.payload_kg,
+            st.armed,
+            st.vel_int,
+            st.thrust_sp,
+        )
 
     def _stage_rotors(self) -> None:
         st = self.state
-        rotor_forces(st.P, self.dt, st.thrust_sp, st.omega_rotor, st.pos_w, st.quat_w, st.vel_w, st.omega_b,
-                     self.wind.air_w, self.ground_effect, st.thrust, st.xfrc)
+        rotor_forces(
+            st.P,
+            self.dt,
+            st.thrust_sp,
+            st.omega_rotor,
+            st.pos_w,
+            st.quat_w,
+            st.vel_w,
+            st.omega_b,
+            self.wind.air_w,
+            self.ground_effect,
+            st.thrust,
+            st.xfrc,
+        )
 
     def _stage_physics(self) -> None:
         mujoco.mj_step(self.model.mj, self.state.data)
@@ -192,12 +223,17 @@ class Simulation:
     def _stage_battery(self) -> None:
         st = self.state
         was = st.armed.copy() if st.armed.any() else None
-        cut = battery_step(st.B, self.dt, st.thrust, st.armed, st.energy_used_j, st.soc, st.power_w,
-                           st.voltage_v, OCV_SOC)
+        cut = battery_step(
+            st.B, self.dt, st.thrust, st.armed, st.energy_used_j, st.soc, st.power_w, st.voltage_v, OCV_SOC
+        )
         if cut and was is not None:
             for i in np.nonzero(was & ~st.armed)[0]:
-                self.emit("battery_cutoff", vehicle=self.model.names[i], soc_pct=float(st.soc[i] * 100),
-                          pos=[round(float(x), 3) for x in st.pos_w[i]])
+                self.emit(
+                    "battery_cutoff",
+                    vehicle=self.model.names[i],
+                    soc_pct=float(st.soc[i] * 100),
+                    pos=[round(float(x), 3) for x in st.pos_w[i]],
+                )
 
     def _stage_telemetry(self) -> None:
         assert self.recorder is not None
@@ -214,12 +250,14 @@ class Simulation:
                     s.fn()
             self.k = k + 1
 
-    def run(self, until: float | None = None, progress: Callable[[float], None] | None = None) -> dict[str, Any]:
+    def run(
+        self, until: float | None = None, progress: Callable[[float], None] | None = None
+    ) -> dict[str, Any]:
         """Run to simulated time ``until`` (default: the scenario duration), then close and return the
         summary. ``progress(t)`` is called about 10 times per simulated second."""
         end = self.duration if until is None else until
-        n_total = int(round(end / self.dt)) - self.k
-        chunk = max(1, int(round(0.1 / self.dt)))
+        n_total = round(end / self.dt) - self.k
+        chunk = max(1, round(0.1 / self.dt))
         try:
             done = 0
             while done < n_total:
@@ -293,4 +331,3 @@ def _default_dir(scn: Scenario) -> Path:
     stamp = dt_.datetime.now(dt_.UTC).strftime("%Y%m%dT%H%M%S.%fZ")
     safe = "".join(c if c.isalnum() or c in "-_" else "_" for c in scn.name)
     return Path(scn.outputs.dir) / f"{safe}-{stamp}"
-

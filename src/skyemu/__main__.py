@@ -1,0 +1,5 @@
+"""``python -m skyemu`` = the ``skyemu`` command."""
+
+from skyemu.cli import main
+
+main()
