@@ -129,7 +129,7 @@ def test_collision_with_building_is_an_event_and_landing_is_not(tmp_path):
     assert hits and hits[0]["other"] == "wall" and hits[0]["other_kind"] == "building"
     assert hits[0]["rel_speed"] > 1.0
     assert sim.state.collisions[0] >= 1
-    # normal landings (first scenario: roof and ground pads) have none, see test_first_scenario_lands_on_its_pad
+    # normal landings (roof and ground pads) have none: see test_first_scenario_lands_on_its_pad
 
 
 def test_cli_validate_ok_and_errors(tmp_path):

@@ -2,9 +2,9 @@
 
 Per rotor: first-order motor lag on rotor speed ω (time constant ``motorTimeConstant``), speed limited to
 [0, ω_max], thrust T = k_f·ω², reaction torque Q = k_m·ω² (sign σ_i).
-Body drag: F = −(c_lin + c_quad·|v_r|)·v_r with v_r = v − wind (air-relative velocity). Optional ground effect (Cheeseman–Bennett) above the z = 0
-ground plane. The resulting wrench goes to MuJoCo's ``xfrc_applied`` (world frame, at the centre of mass);
-gravity and contacts come from MuJoCo.
+Body drag: F = −(c_lin + c_quad·|v_r|)·v_r with v_r = v − wind (air-relative velocity).
+Optional ground effect (Cheeseman–Bennett) above the z = 0 ground plane. The resulting wrench goes to
+MuJoCo's ``xfrc_applied`` (world frame, at the centre of mass); gravity and contacts come from MuJoCo.
 """
 
 from __future__ import annotations
