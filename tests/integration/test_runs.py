@@ -197,3 +197,19 @@ def test_cli_sigterm_finalises_the_run(tmp_path):
     assert s["interrupted"] and 1.0 < s["t_end_s"] < 30
     assert pq.read_table(out / "telemetry.parquet").num_rows > 10
     assert s["realtime"]["ticks"] > 50
+
+
+def test_plots_are_written_and_not_empty(tmp_path):
+    from skyemu.analysis.plots import plot_run
+
+    sim = Simulation(load(SCENARIOS / "first.json"), out_dir=tmp_path / "r", duration=30)
+    sim.run()
+    files = plot_run(tmp_path / "r")
+    assert {f.name for f in files} == {
+        "altitude.png",
+        "trajectories_3d.png",
+        "battery.png",
+        "energy_per_task.png",
+    }
+    for f in files:
+        assert f.stat().st_size > 10_000
