@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from tests.conftest import make_scenario
 
 from skyemu.behaviors import Behavior, get, register
 from skyemu.scenario import ScenarioError
 from skyemu.sim import Simulation
-from tests.conftest import make_scenario
 
 
 @register("HopTest")

@@ -15,9 +15,9 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pyarrow.parquet as pq  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+import pyarrow.parquet as pq
 
 PAD_COLOURS = {"hub": "tab:blue", "pickup": "tab:orange", "customer": "tab:red", "truck": "darkred",
                "recharge": "tab:green"}  # fmt: skip
