@@ -1,0 +1,78 @@
+"""Battery model alone: calibrated hover endurance, physical mode, voltage sag, cut-off."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from skyemu.dynamics.battery import OCV_SOC, battery_step
+from skyemu.model.airframe import airframe, battery_params
+from skyemu.model.arrays import battery_matrix
+from skyemu.scenario.schema import Battery, DroneFeatures
+
+G, RHO = 9.81, 1.225
+
+
+def _endurance_min(
+    features: DroneFeatures, battery: Battery, mass: float | None = None, dt: float = 0.5
+) -> float:
+    """Hover time (min) until the battery is empty, integrating the battery kernel alone."""
+    af = airframe(features, RHO)
+    B = battery_matrix([battery_params(features, af, battery, G, RHO)])
+    thrust = np.full((1, 4), (mass or features.unladenWeight) * G / 4)
+    armed = np.ones(1, dtype=np.bool_)
+    used, soc, power, volt = np.zeros(1), np.ones(1), np.zeros(1), np.zeros(1)
+    t = 0.0
+    while soc[0] > 0.0 and t < 10 * 3600:
+        battery_step(B, dt, thrust, armed, used, soc, power, volt, OCV_SOC)
+        t += dt
+    return t / 60.0
+
+
+@pytest.mark.parametrize("minutes", [20.0, 35.0, 8.0])
+def test_calibrated_hover_endurance_equals_declared_time(minutes):
+    f = DroneFeatures(unladenWeight=14, maxThrust=294, approxMaxFlightTime=minutes)
+    assert _endurance_min(f, Battery(cutoffPercent=0)) == pytest.approx(minutes, rel=0.03)
+
+
+def test_physical_model_gives_momentum_theory_endurance():
+    f = DroneFeatures(
+        unladenWeight=2.0,
+        maxThrust=40,
+        maxBatteryCapacity=5000,
+        batteryVoltage=14.8,
+        armLength=0.246,
+        rotorRadius=0.165,
+        avionicsPower=5,
+    )
+    b = Battery(model="physical", efficiency=0.65, cutoffPercent=0)
+    # X500-like: ideal induced hover power ≈ 94.9 W (reference), electrical 94.9/0.65 + 5 W
+    p = 94.9 / 0.65 + 5
+    expected = 5.0 * 14.8 * 3600 / p / 60
+    assert _endurance_min(f, b, dt=0.25) == pytest.approx(expected, rel=0.02)
+
+
+def test_voltage_sags_under_load_and_with_discharge():
+    f = DroneFeatures(unladenWeight=14, maxThrust=294)
+    af = airframe(f, RHO)
+    B = battery_matrix([battery_params(f, af, Battery(), G, RHO)])
+    armed = np.ones(1, dtype=np.bool_)
+    out = {}
+    for name, load in (("idle", 0.0), ("hover", 14 * G / 4), ("full", 294 / 4)):
+        used, soc, power, volt = np.zeros(1), np.ones(1), np.zeros(1), np.zeros(1)
+        battery_step(B, 0.01, np.full((1, 4), load), armed, used, soc, power, volt, OCV_SOC)
+        out[name] = volt[0]
+    assert out["idle"] > out["hover"] > out["full"]
+    assert out["idle"] == pytest.approx(3 * 4.2, abs=0.05)
+
+
+def test_cutoff_disarms_once():
+    f = DroneFeatures(unladenWeight=14, maxThrust=294, batteryStartPercentage=1.05)
+    af = airframe(f, RHO)
+    B = battery_matrix([battery_params(f, af, Battery(), G, RHO)])
+    armed = np.ones(1, dtype=np.bool_)
+    used, soc, power, volt = np.zeros(1), np.full(1, 0.0105), np.zeros(1), np.zeros(1)
+    cuts = 0
+    for _ in range(2000):
+        cuts += battery_step(B, 0.01, np.full((1, 4), 34.0), armed, used, soc, power, volt, OCV_SOC)
+    assert cuts == 1 and not armed[0] and soc[0] <= 0.01
