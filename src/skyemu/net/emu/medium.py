@@ -1,0 +1,402 @@
+"""The wireless medium: owns every TAP fd and decides, frame by frame, who receives what and when.
+
+Structure: a single event loop (:meth:`Medium.run`) in one thread — either a thread of the caller's
+process or a forked child process (:meth:`Medium.start`, default ``"process"``, which keeps the
+simulation's GIL out of the frame path). It ``epoll``s the non-blocking TAP fds, a ``timerfd``
+(``CLOCK_MONOTONIC``, absolute, µs resolution) for the next delivery and a stop pipe.
+
+Per frame from node ``s`` (Ethernet destination MAC parsed from bytes 0–5):
+
+* unicast to node ``d``: tail drop if ``s``'s transmit queue (frames whose airtime has not ended) holds
+  ``queue_limit`` frames; otherwise the frame occupies the shared channel of ``s``'s collision domain
+  from ``max(now, channel busy-until)`` for its airtime including retries (:meth:`MacTiming.unicast`, one
+  PER draw per attempt; ``reachable[s, d]`` False ⇒ every attempt fails) and, if an attempt succeeds, is
+  written to ``d``'s TAP at ``tx end + delay_s[s, d]``;
+* broadcast / multicast: one airtime at the broadcast rate, then every node ``j`` with ``cca[s, j]`` gets a
+  copy unless its own PER draw fails (no retries);
+* unicast to a MAC that is no node: counted (``unknown_dst``) and dropped.
+
+Deliveries wait in a heap keyed by (time, sequence); frames due within ``early_delivery_us`` are written
+at once. Randomness: one ``numpy.random.Generator`` seeded from ``MediumConfig.seed`` (uniforms drawn in
+blocks). The link table is re-read whenever its generation changes.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import heapq
+import multiprocessing
+import os
+import select
+import signal
+import threading
+import time
+from collections import deque
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from skyemu.net.emu._libc import TimerFd, set_parent_death_signal
+from skyemu.net.emu.links import LinkCounters, LinkTable
+from skyemu.net.emu.mac import MacTiming
+from skyemu.net.emu.pcap import PcapWriter
+from skyemu.net.emu.procs import ProcIdentity
+
+_TX, _RX, _LOST, _DROPQ, _BYTES, _ATT = range(6)
+_MAX_FRAME = 65536
+
+
+@dataclass(frozen=True)
+class MediumConfig:
+    """Medium settings.
+
+    Args:
+        timing: MAC timing (default 802.11a/g OFDM; :meth:`MacTiming.ideal` for no overhead).
+        queue_limit: per-node transmit queue bound in frames (tail drop).
+        domains: collision domain of each node (default: one shared channel for all).
+        broadcast_rate_mbit_s: rate for broadcast airtime (default: the lowest ``rate_mbit_s`` from the
+            sender to a node that hears it).
+        seed: RNG seed.
+        pcap_path: write every delivered frame (one record per receiver) to this pcap file.
+        early_delivery_us: frames due this soon are written immediately.
+        batch: frames read from one TAP per wake-up before serving the others.
+        counters_flush_s: how often counters are published to :class:`LinkCounters`.
+    """
+
+    timing: MacTiming = field(default_factory=MacTiming)
+    queue_limit: int = 100
+    domains: Sequence[int] | None = None
+    broadcast_rate_mbit_s: float | None = None
+    seed: int = 0
+    pcap_path: str | None = None
+    early_delivery_us: float = 20.0
+    batch: int = 64
+    counters_flush_s: float = 0.1
+
+
+class Medium:
+    """Frame-by-frame medium over the TAP ``fds`` of nodes whose MACs are ``macs`` (node-index order).
+
+    :meth:`on_frame` / :meth:`pop_due` are the I/O-free core (usable without root); :meth:`run` is the
+    event loop; :meth:`start` runs it in a thread or a forked process and returns a handle."""
+
+    def __init__(
+        self,
+        fds: Sequence[int],
+        macs: Sequence[bytes],
+        links: LinkTable,
+        config: MediumConfig | None = None,
+        counters: LinkCounters | None = None,
+    ) -> None:
+        n = len(macs)
+        if len(fds) != n or links.n != n:
+            raise ValueError("fds, macs and link table must cover the same nodes")
+        self.config = cfg = config or MediumConfig()
+        self.n = n
+        self.fds = list(fds)
+        self.links = links
+        self.counters = counters or LinkCounters(n)
+        self.timing = cfg.timing
+        self._mac2idx = {bytes(m): i for i, m in enumerate(macs)}
+        doms = list(cfg.domains) if cfg.domains is not None else [0] * n
+        if len(doms) != n:
+            raise ValueError("domains must have one entry per node")
+        self._dom = doms
+        self._busy = dict.fromkeys(doms, 0.0)
+        self._queues: list[deque[float]] = [deque() for _ in range(n)]
+        self._heap: list[tuple[float, int, int, bytes]] = []
+        self._seq = 0
+        self._rng = np.random.default_rng(cfg.seed)
+        self._u: list[float] = []
+        self._ui = 0
+        self._cnt: dict[tuple[int, int], list[int]] = {}
+        self._unknown = [0] * n
+        self._gen = -1
+        self._per: list[list[float]] = []
+        self._rate: list[list[float]] = []
+        self._delay: list[list[float]] = []
+        self._reach: list[list[bool]] = []
+        self._hear: list[list[int]] = []
+        self._bc_rate: list[float] = []
+        self.refresh_links()
+
+    # -- randomness and link state ------------------------------------------------------------------------
+    def uniform(self) -> float:
+        """Next U(0, 1) draw from the seeded generator (drawn in blocks of 4096)."""
+        if self._ui >= len(self._u):
+            self._u = self._rng.random(4096).tolist()
+            self._ui = 0
+        u = self._u[self._ui]
+        self._ui += 1
+        return u
+
+    def refresh_links(self) -> bool:
+        """Re-read the link table if its generation changed; True if it did."""
+        if self.links.generation == self._gen:
+            return False
+        got = self.links.read()
+        if got is None:
+            return False
+        gen, t = got
+        self._per, self._rate = t["per"], t["rate_mbit_s"]
+        self._delay, self._reach = t["delay_s"], t["reachable"]
+        cca = t["cca"]
+        n = self.n
+        self._hear = [[j for j in range(n) if j != i and cca[i][j]] for i in range(n)]
+        fixed = self.config.broadcast_rate_mbit_s
+        self._bc_rate = [
+            fixed if fixed is not None else min((self._rate[i][j] for j in self._hear[i]), default=6.0)
+            for i in range(n)
+        ]
+        self._gen = gen
+        return True
+
+    # -- core ---------------------------------------------------------------------------------------------
+    def _count(self, s: int, d: int) -> list[int]:
+        c = self._cnt.get((s, d))
+        if c is None:
+            c = self._cnt[(s, d)] = [0, 0, 0, 0, 0, 0]
+        return c
+
+    def on_frame(self, src: int, frame: bytes, now: float) -> None:
+        """Handle one Ethernet frame sent by node ``src`` at monotonic time ``now`` (s)."""
+        if len(frame) < 14:
+            return
+        if frame[0] & 1:
+            self._broadcast(src, frame, now)
+            return
+        dst = self._mac2idx.get(frame[:6])
+        if dst is None or dst == src:
+            self._unknown[src] += 1
+            return
+        c = self._count(src, dst)
+        c[_TX] += 1
+        q = self._queues[src]
+        while q and q[0] <= now:
+            q.popleft()
+        if len(q) >= self.config.queue_limit:
+            c[_DROPQ] += 1
+            return
+        rate = self._rate[src][dst]
+        reach = self._reach[src][dst]
+        if rate <= 0:
+            rate, reach = self.timing.ack_rate_mbit_s, False
+        ok, attempts, air_us = self.timing.unicast(len(frame), rate, self._per[src][dst], reach, self.uniform)
+        dom = self._dom[src]
+        busy = self._busy[dom]
+        end = (busy if busy > now else now) + air_us * 1e-6
+        self._busy[dom] = end
+        q.append(end)
+        c[_ATT] += attempts
+        if ok:
+            c[_RX] += 1
+            c[_BYTES] += len(frame)
+            self._seq += 1
+            heapq.heappush(self._heap, (end + self._delay[src][dst], self._seq, dst, frame))
+        else:
+            c[_LOST] += 1
+
+    def _broadcast(self, src: int, frame: bytes, now: float) -> None:
+        hear = self._hear[src]
+        q = self._queues[src]
+        while q and q[0] <= now:
+            q.popleft()
+        if len(q) >= self.config.queue_limit:
+            for j in hear:
+                c = self._count(src, j)
+                c[_TX] += 1
+                c[_DROPQ] += 1
+            return
+        air_us = self.timing.broadcast_us(len(frame), self._bc_rate[src], self.uniform)
+        dom = self._dom[src]
+        busy = self._busy[dom]
+        end = (busy if busy > now else now) + air_us * 1e-6
+        self._busy[dom] = end
+        q.append(end)
+        per_row = self._per[src]
+        delay_row = self._delay[src]
+        for j in hear:
+            c = self._count(src, j)
+            c[_TX] += 1
+            c[_ATT] += 1
+            p = per_row[j]
+            if p <= 0.0 or (p < 1.0 and self.uniform() >= p):
+                c[_RX] += 1
+                c[_BYTES] += len(frame)
+                self._seq += 1
+                heapq.heappush(self._heap, (end + delay_row[j], self._seq, j, frame))
+            else:
+                c[_LOST] += 1
+
+    def pop_due(self, now: float) -> list[tuple[float, int, bytes]]:
+        """Remove and return ``(time, dst, frame)`` for every delivery due by ``now``."""
+        out = []
+        heap = self._heap
+        while heap and heap[0][0] <= now:
+            t, _, d, f = heapq.heappop(heap)
+            out.append((t, d, f))
+        return out
+
+    def next_due(self) -> float | None:
+        """Monotonic time of the earliest pending delivery."""
+        return self._heap[0][0] if self._heap else None
+
+    def flush_counters(self) -> None:
+        """Publish local counter increments to :attr:`counters`."""
+        self.counters.add(self._cnt, self._unknown)
+        self._cnt = {}
+        self._unknown = [0] * self.n
+
+    # -- event loop ---------------------------------------------------------------------------------------
+    def run(self, stop_fd: int) -> None:
+        """Serve frames until ``stop_fd`` becomes readable."""
+        cfg = self.config
+        # Private duplicates: closing the caller's fds (e.g. a fleet torn down before the medium is
+        # stopped) can then never make this loop read or write a recycled descriptor.
+        fds = [os.dup(fd) for fd in self.fds]
+        timer = TimerFd()
+        ep = select.epoll()
+        fd2idx = {fd: i for i, fd in enumerate(fds)}
+        for fd in fds:
+            ep.register(fd, select.EPOLLIN)
+        ep.register(timer.fd, select.EPOLLIN)
+        ep.register(stop_fd, select.EPOLLIN)
+        pcap = PcapWriter(cfg.pcap_path) if cfg.pcap_path else None
+        wall_offset = time.time() - time.monotonic()
+        read, write, mono = os.read, os.write, time.monotonic
+        heap, on_frame, timer_fd = self._heap, self.on_frame, timer.fd
+        tol = cfg.early_delivery_us * 1e-6
+        batch = cfg.batch
+        flush_every = cfg.counters_flush_s
+        next_flush = mono() + flush_every
+        armed = 0.0
+        try:
+            while True:
+                events = ep.poll(flush_every)
+                self.refresh_links()
+                now = mono()
+                for fd, _ev in events:
+                    src = fd2idx.get(fd)
+                    if src is None:
+                        if fd == stop_fd:
+                            return
+                        if fd == timer_fd:
+                            timer.drain()
+                            armed = 0.0
+                        continue
+                    for _ in range(batch):
+                        try:
+                            frame = read(fd, _MAX_FRAME)
+                        except BlockingIOError:
+                            break
+                        except OSError:  # device gone (node torn down)
+                            with contextlib.suppress(KeyError, ValueError):
+                                ep.unregister(fd)
+                            break
+                        on_frame(src, frame, now)
+                if heap:
+                    now = mono()
+                    while heap and heap[0][0] <= now + tol:
+                        t, _, d, f = heapq.heappop(heap)
+                        with contextlib.suppress(OSError):
+                            write(fds[d], f)
+                        if pcap is not None:
+                            pcap.write(t + wall_offset, f)
+                    if heap and heap[0][0] != armed:
+                        armed = heap[0][0]
+                        timer.arm(armed)
+                if now >= next_flush:
+                    self.flush_counters()
+                    if pcap is not None:
+                        pcap.flush()
+                    next_flush = now + flush_every
+        finally:
+            self.flush_counters()
+            if pcap is not None:
+                pcap.close()
+            ep.close()
+            timer.close()
+            for fd in fds:
+                os.close(fd)
+
+    def start(self, mode: str = "process", manifest: Any = None) -> MediumHandle:
+        """Run :meth:`run` in a forked child (``"process"``) or a daemon thread (``"thread"``). The child
+        gets SIGKILL when the thread that started it exits; with ``manifest`` (a
+        :class:`~skyemu.net.emu.manifest.Manifest`) the child's pid and start time are recorded."""
+        stop_r, stop_w = os.pipe2(os.O_CLOEXEC)
+        if mode == "thread":
+            t = threading.Thread(target=self.run, args=(stop_r,), name="skyemu-medium", daemon=True)
+            t.start()
+            return MediumHandle(self, stop_r, stop_w, thread=t)
+        if mode != "process":
+            raise ValueError("mode must be 'process' or 'thread'")
+        proc = multiprocessing.get_context("fork").Process(
+            target=_child_main, args=(self, stop_r, stop_w), name="skyemu-medium", daemon=True
+        )
+        proc.start()
+        if manifest is not None and proc.pid is not None:
+            with contextlib.suppress(ProcessLookupError):
+                manifest.record_process(ProcIdentity.of(proc.pid), ["<skyemu medium>"], None)
+        return MediumHandle(self, stop_r, stop_w, process=proc)
+
+
+def _child_main(medium: Medium, stop_r: int, stop_w: int) -> None:
+    set_parent_death_signal(signal.SIGKILL)
+    os.close(stop_w)
+
+    def _term(_sig: int, _frame: Any) -> None:
+        raise SystemExit(0)
+
+    signal.signal(signal.SIGTERM, _term)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    medium.run(stop_r)
+
+
+@dataclass
+class MediumHandle:
+    """A running medium. ``counters`` is shared with it; :meth:`stop` ends it (counters flushed)."""
+
+    medium: Medium
+    _stop_r: int
+    _stop_w: int
+    thread: threading.Thread | None = None
+    process: Any = None
+
+    @property
+    def counters(self) -> LinkCounters:
+        """The medium's published counters."""
+        return self.medium.counters
+
+    @property
+    def pid(self) -> int:
+        """Pid of the process running the loop."""
+        return int(self.process.pid) if self.process is not None else os.getpid()
+
+    def alive(self) -> bool:
+        """True while the loop runs."""
+        if self.process is not None:
+            return bool(self.process.is_alive())
+        return self.thread is not None and self.thread.is_alive()
+
+    def stop(self, timeout_s: float = 2.0) -> None:
+        """Ask the loop to exit and wait for it (a process that does not exit is killed)."""
+        with contextlib.suppress(OSError):
+            os.write(self._stop_w, b"x")
+        if self.thread is not None:
+            self.thread.join(timeout_s)
+        if self.process is not None:
+            self.process.join(timeout_s)
+            if self.process.is_alive():
+                self.process.kill()
+                self.process.join(1.0)
+        for fd in (self._stop_r, self._stop_w):
+            with contextlib.suppress(OSError):
+                os.close(fd)
+
+    def __enter__(self) -> MediumHandle:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
