@@ -19,28 +19,37 @@ def mix(P: np.ndarray, i: int, thrust: float, tx: float, ty: float, tz: float, o
     """Write rotor thrusts (N) of drone ``i`` into ``out[i, :4]`` for collective ``thrust`` (N) and body
     torques ``tx, ty, tz`` (N·m)."""
     tmax = P[i, MAX_THRUST] / 4.0
-    a = P[i, ARM_A]
-    kappa = P[i, KM] / P[i, KF]
-    r = np.empty(4)
-    y = np.empty(4)
-    for k in range(4):
-        r[k] = (SX[k] * tx + SY[k] * ty) / (4.0 * a)
-        y[k] = SIGMA[k] * tz / (4.0 * kappa)
-    hi, lo = r.max(), r.min()
+    a4 = 4.0 * P[i, ARM_A]
+    k4 = 4.0 * P[i, KM] / P[i, KF]
+    # roll/pitch and yaw parts per rotor (scalars: no allocation on the hot path)
+    r0, r1, r2, r3 = ((SX[k] * tx + SY[k] * ty) / a4 for k in range(4))
+    y0, y1, y2, y3 = (SIGMA[k] * tz / k4 for k in range(4))
+    hi = max(r0, r1, r2, r3)
+    lo = min(r0, r1, r2, r3)
     if hi - lo > tmax:  # even roll/pitch cannot be met: scale them
         s = tmax / (hi - lo)
-        for k in range(4):
-            r[k] *= s
+        r0, r1, r2, r3 = r0 * s, r1 * s, r2 * s, r3 * s
         hi *= s
         lo *= s
     c = min(max(thrust / 4.0, -lo), tmax - hi)
-    s = 1.0
-    for k in range(4):
-        base = c + r[k]
-        if y[k] > 1e-12:
-            s = min(s, (tmax - base) / y[k])
-        elif y[k] < -1e-12:
-            s = min(s, base / -y[k])
+    s = min(
+        _yaw_room(c + r0, y0, tmax),
+        _yaw_room(c + r1, y1, tmax),
+        _yaw_room(c + r2, y2, tmax),
+        _yaw_room(c + r3, y3, tmax),
+    )
     s = max(s, 0.0)
-    for k in range(4):
-        out[i, k] = min(max(c + r[k] + s * y[k], 0.0), tmax)
+    out[i, 0] = min(max(c + r0 + s * y0, 0.0), tmax)
+    out[i, 1] = min(max(c + r1 + s * y1, 0.0), tmax)
+    out[i, 2] = min(max(c + r2 + s * y2, 0.0), tmax)
+    out[i, 3] = min(max(c + r3 + s * y3, 0.0), tmax)
+
+
+@nb.njit(cache=True, inline="always")
+def _yaw_room(base: float, y: float, tmax: float) -> float:
+    """Largest share (≤ 1) of yaw part ``y`` that keeps ``base + share·y`` within [0, tmax]."""
+    if y > 1e-12:
+        return min(1.0, (tmax - base) / y)
+    if y < -1e-12:
+        return min(1.0, base / -y)
+    return 1.0

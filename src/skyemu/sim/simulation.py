@@ -22,6 +22,7 @@ from skyemu.control.multirotor import cascade, default_gains
 from skyemu.dynamics.battery import OCV_SOC, battery_step
 from skyemu.dynamics.rotors import rotor_forces
 from skyemu.dynamics.wind import Wind
+from skyemu.model.arrays import B_CUTOFF_SOC
 from skyemu.model.world import WorldModel, compile_world
 from skyemu.scenario.schema import Scenario
 from skyemu.sim.clock import Pacer
@@ -92,6 +93,7 @@ class Simulation:
         w = ph.wind
         self.wind = Wind(nd, w.velocity, w.turbulence.intensity, w.turbulence.timeScale, self.rngs[0])
         self.ground_effect = ph.groundEffect
+        self._cut_reported = np.zeros(nd, dtype=np.bool_)
         self.ledger = Ledger(self.state)
         self.contacts = ContactMonitor(self.state, self.emit)
         self.closed = False
@@ -175,7 +177,7 @@ class Simulation:
         far = np.linalg.norm(st.target[:nd, 0:3] - st.pos_w, axis=1) > ARM_DISTANCE
         slow = np.linalg.norm(st.vel_w, axis=1) < REST_SPEED
         resting = self.contacts.in_contact & slow & ~far
-        alive = st.soc > self.state.B[:, 2]
+        alive = ~self._cut_reported & (st.soc > st.B[:, B_CUTOFF_SOC])
         st.armed[:] = st.controlled & alive & ~resting
 
     def _stage_control(self) -> None:
@@ -222,12 +224,13 @@ class Simulation:
 
     def _stage_battery(self) -> None:
         st = self.state
-        was = st.armed.copy() if st.armed.any() else None
         cut = battery_step(
             st.B, self.dt, st.thrust, st.armed, st.energy_used_j, st.soc, st.power_w, st.voltage_v, OCV_SOC
         )
-        if cut and was is not None:
-            for i in np.nonzero(was & ~st.armed)[0]:
+        if cut:
+            newly = (st.soc <= st.B[:, B_CUTOFF_SOC]) & ~self._cut_reported
+            self._cut_reported |= newly
+            for i in np.nonzero(newly)[0]:
                 self.emit(
                     "battery_cutoff",
                     vehicle=self.model.names[i],
