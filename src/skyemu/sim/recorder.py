@@ -74,11 +74,12 @@ class Recorder:
         self.task = np.empty(r, dtype=np.int32)
         self.coll = np.empty(r, dtype=np.int32)
         self.armed = np.empty(r, dtype=np.bool_)
+        self.extra: dict[str, list[np.ndarray]] = {}
         self.k = 0
 
     # ------------------------------------------------------------------------------------- telemetry
-    def telemetry(self, t: float) -> None:
-        """Append one row per vehicle at simulation time ``t`` (s)."""
+    def telemetry(self, t: float, extra: dict[str, np.ndarray] | None = None) -> None:
+        """Append one row per vehicle at simulation time ``t`` (s); ``extra`` adds (N,) columns."""
         st = self.state
         nd = st.model.n_drones
         n = self.n
@@ -112,6 +113,8 @@ class Recorder:
         self.coll[s] = st.collisions
         self.armed[self.k : self.k + nd] = st.armed
         self.armed[self.k + nd : self.k + n] = False
+        for name, col in (extra or {}).items():
+            self.extra.setdefault(name, []).append(np.asarray(col))
         self.k += n
 
     def flush(self) -> None:
@@ -130,11 +133,14 @@ class Recorder:
         cols["task"] = pa.array(np.array(names, dtype=object)[self.task[:k]], type=pa.string())
         cols["collisions"] = pa.array(self.coll[:k])
         cols["armed"] = pa.array(self.armed[:k])
+        for name, parts in self.extra.items():
+            cols[name] = pa.array(np.concatenate(parts))
         table = pa.table(cols)
         if self._writer is None:
             self._writer = pq.ParquetWriter(self.dir / "telemetry.parquet", table.schema, compression="zstd")
         self._writer.write_table(table)
         self.k = 0
+        self.extra = {}
         self._events.flush()
 
     # ---------------------------------------------------------------------------------------- events

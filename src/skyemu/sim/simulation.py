@@ -27,6 +27,7 @@ from skyemu.model.world import WorldModel, compile_world
 from skyemu.scenario.schema import Scenario
 from skyemu.sim.clock import Pacer
 from skyemu.sim.contacts import ContactMonitor
+from skyemu.sim.extensions import Extension, factories
 from skyemu.sim.ledger import Ledger
 from skyemu.sim.recorder import Recorder
 from skyemu.sim.state import WorldState
@@ -123,8 +124,15 @@ class Simulation:
         ]
         if self.recorder is not None:
             self.stages.append(Stage("telemetry", self._every(ph.telemetryRate), self._stage_telemetry))
+        self.extensions: list[Extension] = []
+        for factory in factories():
+            ext = factory(self)
+            if ext is not None:
+                self.extensions.append(ext)
         for b in self.behaviors:
             b.start()
+        for ext in self.extensions:
+            ext.start()
         self.emit("run_start", scenario=scn.name, seed=scn.seed, vehicles=self.model.names)
 
     # ----------------------------------------------------------------------------------------- set-up
@@ -240,7 +248,10 @@ class Simulation:
 
     def _stage_telemetry(self) -> None:
         assert self.recorder is not None
-        self.recorder.telemetry(self.t)
+        extra: dict[str, np.ndarray] = {}
+        for ext in self.extensions:
+            extra.update(ext.telemetry_columns())
+        self.recorder.telemetry(self.t, extra)
 
     # -------------------------------------------------------------------------------------- stepping
     def step(self, n: int = 1) -> None:
@@ -312,15 +323,28 @@ class Simulation:
         return run_summary(self)
 
     def close(self) -> dict[str, Any]:
-        """Finish the run: book open tasks, write the summary, close files (idempotent)."""
+        """Finish the run: book open tasks, close extensions, write the summary, close files (idempotent)."""
         if self.closed:
             return self._summary
         self.closed = True
         self.ledger.finish(self.t)
+        errors: list[BaseException] = []
+        for ext in self.extensions:
+            try:
+                ext.close()
+            except Exception as e:  # keep finalising the others and the run folder
+                errors.append(e)
+                self.emit("extension_error", extension=ext.name, message=f"{type(e).__name__}: {e}")
         self.emit("run_end", t_end=self.t, interrupted=self.interrupted)
         self._summary = self.summary()
+        for ext in self.extensions:
+            section = ext.summary()
+            if section is not None:
+                self._summary[ext.name] = section
         if self.recorder is not None:
             self.recorder.close(self._summary)
+        if errors:
+            raise errors[0]
         return self._summary
 
     def __enter__(self) -> Simulation:
