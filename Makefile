@@ -13,16 +13,17 @@ install: $(STAMP)
 $(STAMP): pyproject.toml
 	@test -x $(PY) || python3 -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -e '.[test,emu]'
+	$(PY) -m pip install -q -e '.[test,emu,viewer]'
 	@rm -f $(VENV)/.installed-*
 	@touch $@
 
-# Debian packages the tests use (network tools for the emulated mode). Needs root and apt; skipped otherwise.
+# Debian packages the tests use (network tools for the emulated mode, Chromium for the viewer test).
+# Needs root and apt; skipped otherwise (those tests then skip with a reason).
 sysdeps: $(SYS)
 
 $(SYS): | $(STAMP)
 	@if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
-	  need=""; for p in iperf3 tcpdump iproute2 iputils-ping; do dpkg -s $$p >/dev/null 2>&1 || need="$$need $$p"; done; \
+	  need=""; for p in iperf3 tcpdump iproute2 iputils-ping chromium; do dpkg -s $$p >/dev/null 2>&1 || need="$$need $$p"; done; \
 	  if [ -n "$$need" ]; then apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $$need; fi; \
 	else echo "sysdeps: not root or no apt-get; network-emulation tests will be skipped"; fi
 	@touch $@

@@ -18,6 +18,7 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 from skyemu.scenario import Problem, ScenarioError, load_with_warnings
+from skyemu.sim.errors import SetupError
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, help="skyemu: drone fleets + wireless network.")
 net_app = typer.Typer(no_args_is_help=True, help="Network tools: link budget, node exec, cleanup.")
@@ -69,10 +70,27 @@ def run(
     realtime: Annotated[bool, typer.Option("--realtime", help="pace to the wall clock")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="no progress bar or table")] = False,
     plots: Annotated[bool, typer.Option("--plots/--no-plots", help="write plots/*.png at the end")] = True,
+    network: Annotated[
+        str | None, typer.Option(help="network mode: off, sim or emu (overrides the scenario's network.mode)")
+    ] = None,
+    viewer: Annotated[bool, typer.Option("--viewer", help="serve a live 3-D view in the browser")] = False,
+    host: Annotated[
+        str, typer.Option(help="viewer address (127.0.0.1 unless you need it elsewhere)")
+    ] = "127.0.0.1",
+    port: Annotated[int, typer.Option(help="viewer port")] = 8080,
 ) -> None:
-    """Run a scenario headless and write its run folder."""
+    """Run a scenario (headless unless --viewer) and write its run folder."""
     if duration is not None and duration <= 0:
         fail(f"--duration must be > 0 s (got {duration})")
+    if network is not None and network not in ("off", "sim", "emu"):
+        fail(f"--network must be off, sim or emu (got {network!r})")
+    if not 0 < port < 65536:
+        fail(f"--port must be 1–65535 (got {port})")
+    options: dict = {}
+    if network is not None:
+        options["network"] = network
+    if viewer:
+        options["viewer"] = {"host": host, "port": port}
     scn, warnings = _load(scenario)
     _print_warnings(warnings)
     from skyemu.sim.simulation import Simulation
@@ -80,9 +98,13 @@ def run(
     if out_dir is not None and out_dir.exists() and any(out_dir.iterdir()):
         fail(f"--out {out_dir} exists and is not empty; choose a new folder")
     try:
-        sim = Simulation(scn, out_dir=out_dir, realtime=realtime, seed=seed, duration=duration)
+        sim = Simulation(
+            scn, out_dir=out_dir, realtime=realtime, seed=seed, duration=duration, options=options
+        )
     except OSError as e:
         fail(f"cannot create the run folder: {e}")
+    except SetupError as e:
+        fail(str(e))
     previous = signal.signal(signal.SIGTERM, _sigterm)
     interrupted = False
     try:

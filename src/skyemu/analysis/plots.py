@@ -9,7 +9,10 @@
 
 from __future__ import annotations
 
+import importlib
+import importlib.util
 import json
+from collections.abc import Callable
 from pathlib import Path
 
 import matplotlib
@@ -41,7 +44,24 @@ def plot_run(run_dir: str | Path) -> list[Path]:
     ]
     if summary:
         files.append(_energy_per_task(summary, out / "energy_per_task.png"))
+    for mod in PLOT_MODULES:
+        if importlib.util.find_spec(mod) is not None:
+            importlib.import_module(mod)
+    for plotter in _PLOTTERS:
+        files += plotter(run, out)
     return files
+
+
+#: Modules that register more plotters (network, logistics), imported when present in this build.
+PLOT_MODULES: tuple[str, ...] = ("skyemu.analysis.plots_logistics", "skyemu.analysis.plots_network")
+_PLOTTERS: list[Callable[[Path, Path], list[Path]]] = []
+
+
+def register_plotter(fn: Callable[[Path, Path], list[Path]]) -> Callable[[Path, Path], list[Path]]:
+    """Register ``fn(run_dir, plots_dir) -> files written``; it should return [] when its inputs are absent."""
+    if fn not in _PLOTTERS:
+        _PLOTTERS.append(fn)
+    return fn
 
 
 def _series(cols: dict[str, np.ndarray], name: str) -> dict[str, np.ndarray]:

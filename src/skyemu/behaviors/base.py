@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
+
+from skyemu.scenario.scripts import params_model
 
 if TYPE_CHECKING:
     from skyemu.scenario.schema import CarPlayer, DronePlayer
@@ -24,10 +26,18 @@ class Behavior:
     #: Behaviours that drive targets claim them; two claiming behaviours on one group is a scenario error.
     moves_target: ClassVar[bool] = True
 
-    def __init__(self, sim: Simulation, idx: np.ndarray, player: DronePlayer | CarPlayer) -> None:
+    def __init__(
+        self, sim: Simulation, idx: np.ndarray, player: DronePlayer | CarPlayer, script: str | None = None
+    ) -> None:
         self.sim = sim
         self.idx = np.asarray(idx, dtype=np.int64)
         self.player = player
+        self.script = script or self.name
+        model = params_model(self.script)
+        #: the validated ``behaviorParams.<script>`` entry (None when the behaviour takes no parameters)
+        self.params: Any = (
+            model.model_validate(player.behaviorParams.get(self.script, {})) if model is not None else None
+        )
 
     def start(self) -> None:
         """Called once before the first tick."""

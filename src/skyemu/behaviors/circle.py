@@ -11,13 +11,13 @@ from skyemu.scenario.schema import CircleTargetParams
 CLIMB_RATE = 3.0  #: m/s of the target while climbing to the circle altitude
 
 
-@register("CircleTarget", description="climb, then fly a horizontal circle")
+@register("CircleTarget", description="climb, then fly a horizontal circle", params=CircleTargetParams)
 class CircleTarget(Behavior):
     """Each target climbs at 3 m/s to ``altitude`` above its start, while going round a circle of ``radius``
     at ``speed`` (the start point lies on the circle; the centre is ``radius`` m west of it unless given)."""
 
     def start(self) -> None:
-        p = self.player.behaviorParams.CircleTarget or CircleTargetParams()
+        p: CircleTargetParams = self.params
         self.p = p
         start = self.sim.state.target[self.idx, 0:3].copy()
         self.start_pos = start

@@ -5,7 +5,9 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import TYPE_CHECKING
 
-from skyemu.scenario.scripts import register_script_name
+from pydantic import BaseModel
+
+from skyemu.scenario.scripts import register_params, register_script_name
 
 if TYPE_CHECKING:
     from skyemu.behaviors.base import Behavior
@@ -13,8 +15,11 @@ if TYPE_CHECKING:
 _REGISTRY: dict[str, type[Behavior]] = {}
 
 
-def register(name: str, *aliases: str, description: str = "") -> Callable[[type[Behavior]], type[Behavior]]:
-    """Class decorator: make a behaviour available under ``name`` (and ``aliases``) in ``algorithmScripts``.
+def register(
+    name: str, *aliases: str, description: str = "", params: type[BaseModel] | None = None
+) -> Callable[[type[Behavior]], type[Behavior]]:
+    """Class decorator: make a behaviour available under ``name`` (and ``aliases``) in ``algorithmScripts``;
+    ``params`` is the pydantic model of its ``behaviorParams.<name>`` entry (available as ``self.params``).
 
     Example::
 
@@ -27,6 +32,8 @@ def register(name: str, *aliases: str, description: str = "") -> Callable[[type[
         for n in (name, *aliases):
             _REGISTRY[n] = cls
             register_script_name("algorithmScripts", n, description or (cls.__doc__ or "").split("\n")[0])
+            if params is not None:
+                register_params(n, params)
         cls.name = name
         return cls
 

@@ -14,7 +14,7 @@ import numpy as np
 from skyemu.behaviors.base import Behavior
 from skyemu.behaviors.primitives import Move, TargetMover
 from skyemu.behaviors.registry import register
-from skyemu.scenario.schema import TargetMove
+from skyemu.scenario.schema import ScriptedTargetParams, TargetMove
 
 TAKEOFF_SPEED = 3.0  #: m/s default target speed of a take-off
 GOTO_SPEED = 5.0  #: m/s default target speed of a go-to
@@ -22,13 +22,16 @@ LAND_SPEED = 1.0  #: m/s default descent speed of the final landing approach
 TOUCHDOWN_BELOW = 0.05  #: m the landing goal lies below the resting height, for firm contact
 
 
-@register("ScriptedTarget", description="timed take-off / goto / land / wait moves of the target")
+@register(
+    "ScriptedTarget",
+    description="timed take-off / goto / land / wait moves of the target",
+    params=ScriptedTargetParams,
+)
 class ScriptedTarget(Behavior):
     """Runs ``behaviorParams.ScriptedTarget.moves`` in order for each vehicle of the group."""
 
     def start(self) -> None:
-        params = self.player.behaviorParams.ScriptedTarget
-        assert params is not None
+        params: ScriptedTargetParams = self.params
         self.moves: list[TargetMove] = params.moves
         self.loop = params.loop
         k = len(self.idx)

@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+
+from pydantic import ValidationError
 
 from skyemu.scenario import scripts
 from skyemu.scenario.city import generate_city
-from skyemu.scenario.errors import Problem
+from skyemu.scenario.errors import Problem, json_path
 from skyemu.scenario.schema import CarPlayer, DronePlayer, G, Scenario
 
 #: Prefabs of the original project; sensors exist only on prefabs whose name says so.
@@ -32,6 +35,10 @@ def check(scn: Scenario) -> tuple[list[Problem], list[Problem]]:
     _check_world(scn, errors)
     _check_spawn(scn, errors)
     _check_behaviors(scn, errors)
+    for fn in _EXTRA_CHECKS:
+        e, w = fn(scn)
+        errors += e
+        warnings += w
     return errors, warnings
 
 
@@ -212,30 +219,43 @@ def _check_behaviors(scn: Scenario, errors: list[Problem]) -> None:
     pads = {p.name for p in (scn.world.pads if scn.world else [])}
     for i, p in enumerate(scn.players):
         at = f"players[{i}]"
-        params = p.behaviorParams
-        for name in ("ScriptedTarget", "CircleTarget"):
-            listed = name in p.algorithmScripts
-            given = getattr(params, name) is not None
-            if listed and not given and name == "ScriptedTarget":
-                errors.append(
-                    Problem(f"{at}.behaviorParams.ScriptedTarget", "ScriptedTarget needs its 'moves'")
-                )
-            if given and not listed:
-                errors.append(
-                    Problem(
-                        f"{at}.behaviorParams.{name}",
-                        f"parameters given but '{name}' is not in algorithmScripts",
-                    )
-                )
-        if params.ScriptedTarget is not None:
-            for k, mv in enumerate(params.ScriptedTarget.moves):
-                if mv.pad is not None and mv.pad not in pads:
+        for name, raw in p.behaviorParams.items():
+            where = f"{at}.behaviorParams.{name}"
+            if name not in p.algorithmScripts:
+                errors.append(Problem(where, f"parameters given but '{name}' is not in algorithmScripts"))
+                continue
+            if scripts.params_model(name) is None:
+                errors.append(Problem(where, f"'{name}' takes no parameters"))
+        for name in p.algorithmScripts:
+            model = scripts.params_model(name)
+            if model is None:
+                continue
+            try:
+                params = model.model_validate(p.behaviorParams.get(name, {}))
+            except ValidationError as e:
+                for err in e.errors():
+                    loc = json_path(err["loc"])
+                    msg = "required key is missing" if err["type"] == "missing" else err["msg"]
+                    msg = msg.removeprefix("Value error, ")
+                    errors.append(Problem(f"{at}.behaviorParams.{name}" + (f".{loc}" if loc else ""), msg))
+                continue
+            for k, mv in enumerate(getattr(params, "moves", None) or []):
+                if getattr(mv, "pad", None) is not None and mv.pad not in pads:
                     errors.append(
                         Problem(
-                            f"{at}.behaviorParams.ScriptedTarget.moves[{k}].pad",
+                            f"{at}.behaviorParams.{name}.moves[{k}].pad",
                             f"pad '{mv.pad}' does not exist; pads: {', '.join(sorted(pads)) or 'none'}",
                         )
                     )
+
+
+#: further rules registered by other packages: fn(scenario) -> (errors, warnings)
+_EXTRA_CHECKS: list[Callable[[Scenario], tuple[list[Problem], list[Problem]]]] = []
+
+
+def register_check(fn: Callable[[Scenario], tuple[list[Problem], list[Problem]]]) -> None:
+    """Add a cross-field rule run by :func:`check` on every resolved scenario."""
+    _EXTRA_CHECKS.append(fn)
 
 
 def _num(x: float) -> str:

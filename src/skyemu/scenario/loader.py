@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib
 import json
 from pathlib import Path
 from typing import Any
@@ -39,6 +40,7 @@ def load_with_warnings(path: str | Path) -> tuple[Scenario, list[Problem]]:
 
 def from_dict(data: Any, source: str | None = None) -> tuple[Scenario, list[Problem]]:
     """Validate a parsed scenario (a dict), resolve defaults, run the cross-field checks."""
+    _load_plugins()
     if not isinstance(data, dict):
         raise ScenarioError([Problem("", 'a scenario is a JSON object: {"players": [...], ...}')], source)
     try:
@@ -50,6 +52,14 @@ def from_dict(data: Any, source: str | None = None) -> tuple[Scenario, list[Prob
     if errors:
         raise ScenarioError(errors, source)
     return scn, warnings
+
+
+def _load_plugins() -> None:
+    """Import the behaviour registry so that every built-in script name and parameter model is known.
+
+    Imported at run time (not at module level) so that this lower layer does not depend on behaviours.
+    """
+    importlib.import_module("skyemu.behaviors")
 
 
 def resolve(scn: Scenario) -> Scenario:

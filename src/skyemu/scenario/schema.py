@@ -14,7 +14,7 @@ exist, script names) are checked in :mod:`skyemu.scenario.checks`.
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, model_validator
 
@@ -166,13 +166,6 @@ class CircleTargetParams(Strict):
     center: Vec2 | None = None  # ENU x, y; default = start + (radius, 0)
 
 
-class BehaviorParams(Strict):
-    """``behaviorParams``: parameters for skyemu behaviours, keyed by behaviour name."""
-
-    ScriptedTarget: ScriptedTargetParams | None = None
-    CircleTarget: CircleTargetParams | None = None
-
-
 class PlayerBase(Strict):
     """Keys shared by every original ``ObjectData`` entry: a template for a group of identical vehicles."""
 
@@ -185,7 +178,9 @@ class PlayerBase(Strict):
     lidarFeatures: LidarFeatures | None = None
     depthCameraFeatures: DepthCameraFeatures | None = None
     communicationFeatures: CommunicationFeatures | None = None
-    behaviorParams: BehaviorParams = Field(default_factory=BehaviorParams)
+    #: parameters of behaviours by name, each validated by the model the behaviour registers
+    #: (:func:`skyemu.scenario.scripts.register_params`), e.g. ``{"ScriptedTarget": {"moves": [...]}}``
+    behaviorParams: dict[str, dict[str, Any]] = Field(default_factory=dict)
 
     def has_lidar(self) -> bool:
         """The prefab carries a LiDAR holder and the entry configures it (original rule)."""

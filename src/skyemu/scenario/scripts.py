@@ -12,6 +12,8 @@ from __future__ import annotations
 
 from typing import Literal
 
+from pydantic import BaseModel
+
 ScriptKey = Literal[
     "dynamicScripts", "algorithmScripts", "otherInternalScripts", "lidar", "depthCamera", "communication"
 ]
@@ -77,3 +79,17 @@ def register_script_name(key: ScriptKey, name: str, description: str = "user beh
 def canonical(name: str) -> str:
     """The catalogue spelling of ``name`` (resolves :data:`ALIASES`)."""
     return ALIASES.get(name, name)
+
+
+#: behaviour name -> pydantic model of its ``behaviorParams`` entry
+_PARAMS: dict[str, type[BaseModel]] = {}
+
+
+def register_params(name: str, model: type[BaseModel]) -> None:
+    """Declare the parameter model of behaviour ``name`` (validated under ``behaviorParams.<name>``)."""
+    _PARAMS[name] = model
+
+
+def params_model(name: str) -> type[BaseModel] | None:
+    """The parameter model of behaviour ``name``, or ``None`` if it takes no parameters."""
+    return _PARAMS.get(canonical(name))

@@ -10,6 +10,7 @@ Sensors, logistics, the network and the viewer are extensions. An extension fact
 from __future__ import annotations
 
 import importlib
+import importlib.util
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any, ClassVar
 
@@ -18,8 +19,14 @@ import numpy as np
 if TYPE_CHECKING:
     from skyemu.sim.simulation import Simulation
 
-#: Modules that register built-in extensions; imported (once) when the first simulation is made.
-BUILTIN_MODULES: tuple[str, ...] = ()
+#: Modules that register built-in extensions; each is imported (once, when the first simulation is made) if
+#: it exists in this build.
+BUILTIN_MODULES: tuple[str, ...] = (
+    "skyemu.sensors.extension",
+    "skyemu.behaviors.logistics.extension",
+    "skyemu.net.simnet.extension",
+    "skyemu.viewer.extension",
+)
 
 _FACTORIES: list[Callable[[Simulation], Extension | None]] = []
 _loaded = False
@@ -62,5 +69,13 @@ def factories() -> list[Callable[[Simulation], Extension | None]]:
     if not _loaded:
         _loaded = True
         for mod in BUILTIN_MODULES:
-            importlib.import_module(mod)
+            if _exists(mod):
+                importlib.import_module(mod)
     return list(_FACTORIES)
+
+
+def _exists(module: str) -> bool:
+    try:
+        return importlib.util.find_spec(module) is not None
+    except ModuleNotFoundError:  # a parent package is missing
+        return False

@@ -54,6 +54,8 @@ class Simulation:
         record: write the run folder (telemetry, events, summary).
         realtime: pace to the wall clock (``speed`` × real time).
         seed, duration: override the scenario's.
+        options: run options for extensions (e.g. ``{"network": "sim", "viewer": {"port": 8080}}``), from the
+            CLI; an extension reads what concerns it from :attr:`options`.
 
     Use :meth:`step` / :meth:`run`, read :attr:`state` (arrays) and :attr:`events`, then :meth:`close`
     (or use the simulation as a context manager). Interrupting :meth:`run` (Ctrl-C) finalises the folder.
@@ -70,6 +72,7 @@ class Simulation:
         seed: int | None = None,
         duration: float | None = None,
         model: WorldModel | None = None,
+        options: dict[str, Any] | None = None,
     ) -> None:
         updates: dict[str, Any] = {}
         if seed is not None:
@@ -78,6 +81,7 @@ class Simulation:
             updates["duration"] = duration
         self.scenario = scenario.model_copy(update=updates) if updates else scenario
         scn = self.scenario
+        self.options: dict[str, Any] = dict(options or {})
         self.model = model if model is not None else compile_world(scn)
         self.state = WorldState(self.model)
         ph = scn.physics
@@ -149,7 +153,7 @@ class Simulation:
             for name in player.algorithmScripts:
                 cls = behaviors.get(name)
                 if cls is not None:
-                    out.append(cls(self, idx, player))
+                    out.append(cls(self, idx, player, name))
         return out
 
     def add_stage(
