@@ -58,7 +58,7 @@ _PLOTTERS: list[Callable[[Path, Path], list[Path]]] = []
 
 
 def register_plotter(fn: Callable[[Path, Path], list[Path]]) -> Callable[[Path, Path], list[Path]]:
-    """Register ``fn(run_dir, plots_dir) -> files written``; it should return [] when its inputs are absent."""
+    """Register ``fn(run_dir, plots_dir) -> files written``; it returns [] when its inputs are absent."""
     if fn not in _PLOTTERS:
         _PLOTTERS.append(fn)
     return fn

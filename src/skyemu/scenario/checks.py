@@ -219,7 +219,7 @@ def _check_behaviors(scn: Scenario, errors: list[Problem]) -> None:
     pads = {p.name for p in (scn.world.pads if scn.world else [])}
     for i, p in enumerate(scn.players):
         at = f"players[{i}]"
-        for name, raw in p.behaviorParams.items():
+        for name in p.behaviorParams:
             where = f"{at}.behaviorParams.{name}"
             if name not in p.algorithmScripts:
                 errors.append(Problem(where, f"parameters given but '{name}' is not in algorithmScripts"))
