@@ -1,0 +1,104 @@
+"""Benchmark of the channel link-table update (RSSI, SNR, PER, rate, line of sight) over a procedural city.
+
+Prints to stdout only a JSON list, one object per configuration: ``name``, ``n`` (vehicles), ``m`` (peers:
+base stations, or n for all pairs), ``los``, ``link_table_ms`` (median of ``runs`` timed updates after
+warm-up) and ``min_ms``. Run: ``PYTHONPATH=src python benchmarks/channel.py``.
+
+City: a 1 km square of 10 x 10 blocks (100 m pitch, 20 m streets), four buildings per block (400 boxes),
+10-60 m tall, footprints 24-38 m, yaw within +-0.2 rad, from a seeded generator.
+"""
+
+from __future__ import annotations
+
+import json
+import statistics
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from skyemu.net.channel import BuildingGrid, PropagationConfig, Radio, compute_links
+
+SEED = 20240601
+RUNS = 15
+WARMUP = 3
+
+
+def procedural_city(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """400 boxes: (center (B, 3), half_size (B, 3), yaw (B,)) on a 1 km square."""
+    centers, halves, yaws = [], [], []
+    block, street = 100.0, 20.0
+    lot = (block - street) / 2
+    for bx in range(10):
+        for by in range(10):
+            for i in range(2):
+                for j in range(2):
+                    cx = bx * block + street / 2 + (i + 0.5) * lot
+                    cy = by * block + street / 2 + (j + 0.5) * lot
+                    hz = rng.uniform(10.0, 60.0) / 2
+                    centers.append((cx, cy, hz))
+                    halves.append((*rng.uniform(12.0, 19.0, 2), hz))
+                    yaws.append(rng.uniform(-0.2, 0.2))
+    return np.array(centers), np.array(halves), np.array(yaws)
+
+
+def drones(rng: np.random.Generator, grid: BuildingGrid, n: int) -> np.ndarray:
+    """n positions over the city at 20-120 m, none inside a building."""
+    out = np.empty((0, 3))
+    while len(out) < n:
+        p = np.column_stack([rng.uniform(0, 1000, n), rng.uniform(0, 1000, n), rng.uniform(20, 120, n)])
+        out = np.concatenate([out, p[grid.building_at(p) < 0]])
+    return out[:n]
+
+
+def timed(fn: Callable[[], object]) -> tuple[float, float]:
+    """(median, min) wall time of fn in ms over RUNS runs after WARMUP runs."""
+    for _ in range(WARMUP):
+        fn()
+    times = []
+    for _ in range(RUNS):
+        t0 = time.perf_counter()
+        fn()
+        times.append((time.perf_counter() - t0) * 1e3)
+    return statistics.median(times), min(times)
+
+
+def main() -> None:
+    rng = np.random.default_rng(SEED)
+    center, half, yaw = procedural_city(rng)
+    t0 = time.perf_counter()
+    grid = BuildingGrid(center, half, yaw, cell_size_m=1.0)
+    build_ms = (time.perf_counter() - t0) * 1e3
+    fleet = drones(rng, grid, 1000)
+    # five base stations on 35 m masts at street intersections
+    stations = np.array(
+        [[200, 200, 35], [800, 200, 35], [500, 500, 35], [200, 800, 35], [800, 800, 35]], float
+    )
+    a2g = PropagationConfig(model="airToGround", environment="urban")
+    v2v = PropagationConfig(model="logDistance", exp=2.5)
+    r100, r1000, r5 = Radio(n=100), Radio(n=1000), Radio(n=5)
+    configs = [
+        ("all_pairs_los", 100, 100, True, lambda: compute_links(fleet[:100], None, r100, None, v2v, grid)),
+        (
+            "to_5_base_stations_los",
+            1000,
+            5,
+            True,
+            lambda: compute_links(fleet, stations, r1000, r5, a2g, grid),
+        ),
+        ("to_5_base_stations_no_los", 1000, 5, False, lambda: compute_links(fleet, stations, r1000, r5, a2g)),
+        ("all_pairs_no_los", 1000, 1000, False, lambda: compute_links(fleet, None, r1000, None, v2v)),
+    ]
+    results = []
+    for name, n, m, los, fn in configs:
+        median_ms, min_ms = timed(fn)
+        entry = {"name": name, "n": n, "m": m, "los": los, "link_table_ms": round(median_ms, 3)}
+        entry.update({"min_ms": round(min_ms, 3), "runs": RUNS, "buildings": len(center), "cell_size_m": 1.0})
+        if los:
+            entry["grid_build_ms"] = round(build_ms, 3)
+        results.append(entry)
+    print(json.dumps(results, indent=2))
+
+
+if __name__ == "__main__":
+    main()
