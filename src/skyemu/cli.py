@@ -226,6 +226,74 @@ def net_link(
     out.print_json(json.dumps(res))
 
 
+@net_app.command("cleanup")
+def net_cleanup(
+    run: Annotated[
+        str | None, typer.Option("--run", help="run id (6 hex digits); default: every dead run")
+    ] = None,
+    kill_strays: Annotated[
+        bool, typer.Option(help="also kill processes left in the run's namespaces")
+    ] = False,
+) -> None:
+    """Remove what a crashed emulated run left (namespaces, interfaces, processes, cgroups), from its
+    manifest — never by a broad name match. Without --run: every indexed run whose owner is gone."""
+    import os
+    import re
+
+    if os.geteuid() != 0:
+        fail("skyemu net cleanup needs root (it removes network namespaces); run it with sudo")
+    if run is not None and not re.fullmatch(r"[0-9a-f]{6}", run):
+        fail(f"--run must be a run id of 6 hex digits (got {run!r})")
+    from skyemu.net.emu import cleanup
+
+    try:
+        reports = cleanup(run, kill_strays=kill_strays)
+    except (LookupError, ValueError) as e:
+        fail(str(e))
+    if not reports:
+        out.print("nothing to clean")
+    for r in reports:
+        out.print(
+            f"run {r.run_id}: {len(r.netns_removed)} namespace(s), {len(r.interfaces_removed)} interface(s), "
+            f"{len(r.killed)} process(es), {len(r.cgroups_removed)} cgroup(s) removed"
+            + (f"; {len(r.strays)} stray process(es) left (use --kill-strays)" if r.strays else "")
+        )
+        for e in r.errors:
+            err.print(f"[yellow]warning:[/] {e}", highlight=False)
+
+
+@net_app.command("exec", context_settings={"allow_extra_args": True, "ignore_unknown_options": True})
+def net_exec(
+    ctx: typer.Context,
+    node: Annotated[str, typer.Argument(help="node name, e.g. DRO001A or a base station name")],
+    run: Annotated[
+        str | None, typer.Option("--run", help="run id when several emulated runs are live")
+    ] = None,
+) -> None:
+    """Run a command inside a live emulated run's node: skyemu net exec DRO001A -- ping -c 3 10.0.0.1"""
+    import os
+
+    cmd = [a for a in ctx.args if a != "--"] if ctx.args[:1] == ["--"] else list(ctx.args)
+    if not cmd:
+        fail("give the command after --, e.g. skyemu net exec DRO001A -- ip addr")
+    if os.geteuid() != 0:
+        fail("skyemu net exec needs root (it enters a network namespace); run it with sudo")
+    from skyemu.net.emu.manifest import netns_name, read_index
+
+    live = [e for e in read_index() if run is None or e["run_id"] == run]
+    hits = [e for e in live if Path(f"/run/netns/{netns_name(e['run_id'], node)}").exists()]
+    if not hits:
+        fail(
+            f"no live emulated run has a node {node!r}"
+            + (f" (run {run})" if run else "")
+            + "; start one with: skyemu run SCENARIO --network emu"
+        )
+    if len(hits) > 1:
+        fail(f"node {node!r} exists in runs {', '.join(e['run_id'] for e in hits)}; choose one with --run")
+    ns = netns_name(hits[0]["run_id"], node)
+    os.execvp("nsenter", ["nsenter", f"--net=/run/netns/{ns}", "--", *cmd])
+
+
 def main() -> None:  # pragma: no cover - console entry
     """Entry point used by ``python -m skyemu``."""
     sys.exit(app())
