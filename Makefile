@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed-$(shell sha1sum pyproject.toml | cut -c1-10)
 SYS   := $(VENV)/.sysdeps
 SCENARIO ?= scenarios/first.json
 
-.PHONY: run test bench lint format clean install sysdeps
+.PHONY: run test bench lint format clean install sysdeps view
 
 install: $(STAMP)
 
@@ -47,3 +47,8 @@ format: $(STAMP)
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache build *.egg-info src/*.egg-info
+
+# Open the first scenario in the browser (http://127.0.0.1:8080); drive the drone's target with U/J/H/K
+# (forward/back/left/right), O/L (up/down), Y/I (yaw) or the gizmo. See docs/viewer.md.
+view: $(STAMP)
+	$(VENV)/bin/skyemu run scenarios/first.json --viewer

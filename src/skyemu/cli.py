@@ -294,6 +294,30 @@ def net_exec(
     os.execvp("nsenter", ["nsenter", f"--net=/run/netns/{ns}", "--", *cmd])
 
 
+@app.command()
+def view(
+    run_dir: Annotated[Path, typer.Argument(help="a run folder (made by skyemu run)")],
+    host: Annotated[
+        str, typer.Option(help="viewer address (127.0.0.1 unless you need it elsewhere)")
+    ] = "127.0.0.1",
+    port: Annotated[int, typer.Option(help="viewer port")] = 8080,
+) -> None:
+    """Replay a finished run in the browser: timeline slider, play/pause, speed (Ctrl-C to stop)."""
+    if not 0 < port < 65536:
+        fail(f"--port must be 1–65535 (got {port})")
+    try:
+        import contextlib
+
+        from skyemu.viewer.replay import Replay
+
+        replay = Replay(run_dir, host=host, port=port)
+    except SetupError as e:
+        fail(str(e))
+    out.print(f"replay of {run_dir}: {replay.url}  (Ctrl-C to stop)")
+    with contextlib.suppress(KeyboardInterrupt):
+        replay.serve_forever()
+
+
 def main() -> None:  # pragma: no cover - console entry
     """Entry point used by ``python -m skyemu``."""
     sys.exit(app())
