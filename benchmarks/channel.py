@@ -97,7 +97,62 @@ def main() -> None:
         if los:
             entry["grid_build_ms"] = round(build_ms, 3)
         results.append(entry)
+    results.append(messages_benchmark(fleet, stations, grid))
+    third = third_scenario()
+    if third is not None:
+        results.append(third)
     print(json.dumps(results, indent=2))
+
+
+def messages_benchmark(fleet: np.ndarray, stations: np.ndarray, grid: BuildingGrid, n: int = 100) -> dict:
+    """Simulated network throughput: 300-byte datagrams (uplink status, downlink, drone-to-drone) between 100
+    drones and 5 stations over the city, link table refreshed at 20 Hz; median of 5 runs."""
+    from skyemu.net.simnet import NetParams, SimNetwork
+    from skyemu.net.transport import GATEWAY
+
+    pos = fleet[:n]
+    per_tick, ticks = 200, 50
+    rates = []
+    for run in range(5):
+        net = SimNetwork(
+            [f"D{i}" for i in range(n)], [f"bs{j}" for j in range(len(stations))], stations, Radio(n=n),
+            Radio(n=len(stations)), PropagationConfig(model="airToGround"), grid, NetParams(), run,
+        )  # fmt: skip
+        rng = np.random.default_rng(run)
+        src = rng.integers(0, n, (ticks, per_tick))
+        t0 = time.perf_counter()
+        t = 0.0
+        for k in range(ticks):
+            net.update(t, pos)
+            for j, s in enumerate(src[k]):
+                dst = GATEWAY if j % 3 else (n + int(s) % len(stations) if j % 2 else (int(s) + 1) % n)
+                net.send(int(s), dst, b"x" * 236)
+            t += 0.05
+            net.advance(t)
+        net.advance(t + 10)
+        rates.append(ticks * per_tick / (time.perf_counter() - t0))
+    return {"name": "simnet_messages", "n": n, "m": len(stations), "messages_per_s": round(statistics.median(rates)),
+            "messages": ticks * per_tick, "includes_link_updates": True}  # fmt: skip
+
+
+def third_scenario(duration: float = 300.0) -> dict | None:
+    """The third scenario with the simulated network for ``duration`` simulated seconds (if it exists)."""
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "scenarios" / "third.json"
+    if not path.exists():
+        return None
+    import skyemu
+    from skyemu.sim import Simulation
+
+    scn = skyemu.load(path)
+    sim = Simulation(scn, record=False, duration=duration, options={"network": "sim"})
+    t0 = time.perf_counter()
+    summary = sim.run()
+    wall = time.perf_counter() - t0
+    net = summary.get("network", {})
+    return {"name": "third_scenario_network", "n": sim.model.n, "sim_s": duration, "wall_s": round(wall, 3),
+            "messages_sent": net.get("messages_sent"), "pdr": net.get("pdr")}  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -5,7 +5,7 @@ May import scenario, model and numpy; receives the simulation object at run time
 module level, so sim can import this package).
 """
 
-from skyemu.behaviors import circle, follow, scripted  # noqa: F401  (registration side effects)
+from skyemu.behaviors import circle, follow, logistics, scripted  # noqa: F401  (registration side effects)
 from skyemu.behaviors.base import Behavior
 from skyemu.behaviors.registry import get, known, register
 

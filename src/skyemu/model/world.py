@@ -2,7 +2,14 @@
 
 Body layout (relied upon by :mod:`skyemu.sim.state` for zero-copy views): the world body holds every static
 geom (ground, buildings, trees, pads, masts, objects); then one free body per drone, in fleet order, so
-drone i's free joint occupies ``qpos[7i:7i+7]`` and ``qvel[6i:6i+6]``; then one mocap body per car.
+drone i's free joint occupies ``qpos[7i:7i+7]`` and ``qvel[6i:6i+6]``; then one mocap body per car (with
+an optional roof pad); then the logistics package pool: free bodies, parked (no contacts, gravity compensated)
+until a mission places one on a pickup pad, each with one inactive weld per drone (attach = toggle
+``data.eq_active``), and one inactive weld per (drone, roof-pad car) pair for riding on a truck.
+
+Contact bits: drones contype 1 / conaffinity 1; everything static and cars conaffinity 3; packages contype 2 /
+conaffinity 2, so packages rest on the ground, pads, roofs and trucks but never touch drones (a drone lands on
+a pad over its package, as the original's gripper).
 """
 
 from __future__ import annotations
@@ -17,7 +24,15 @@ import numpy as np
 from skyemu.model.airframe import ROTOR_XY, Airframe, BatteryParams, airframe, battery_params
 from skyemu.scenario.city import Street, generate_city
 from skyemu.scenario.fleet import VehicleSpec, fleet
-from skyemu.scenario.schema import PAD_THICKNESS, Building, CarPlayer, DronePlayer, Scenario, Tree
+from skyemu.scenario.schema import (
+    MISSION_SCRIPTS,
+    PAD_THICKNESS,
+    Building,
+    CarPlayer,
+    DronePlayer,
+    Scenario,
+    Tree,
+)
 
 _BOX = mujoco.mjtGeom.mjGEOM_BOX
 _CYL = mujoco.mjtGeom.mjGEOM_CYLINDER
@@ -63,6 +78,32 @@ class PadInfo:
     geom: int
 
 
+@dataclass(frozen=True)
+class PackageInfo:
+    """A package body of the logistics pool: ids into the MuJoCo model and its parking spot."""
+
+    index: int
+    body: int
+    geom: int
+    qpos_adr: int  #: start of its free joint in ``qpos`` (7 values)
+    qvel_adr: int  #: start in ``qvel`` (6 values)
+    weld: tuple[int, ...]  #: equality id of the weld to drone d, per drone
+    park_w: tuple[float, float, float]
+    size: float  #: m, cube side
+
+
+@dataclass(frozen=True)
+class CarPadInfo:
+    """A drone pad on a car's roof: ``offset_b`` of its top centre in the car body frame (m), geom id."""
+
+    car: int  #: vehicle index of the car
+    body: int
+    geom: int
+    offset_b: tuple[float, float, float]
+    size: float
+    weld: tuple[int, ...]  #: equality id of the weld drone d ↔ car body, per drone
+
+
 @dataclass
 class WorldModel:
     """Everything constant about a run: the MuJoCo model and per-vehicle parameters.
@@ -93,6 +134,9 @@ class WorldModel:
     spawn_pos_w: np.ndarray  #: (N, 3) body origin at start, m
     spawn_yaw: np.ndarray  #: (N,) rad
     base_stations: list = field(default_factory=list)
+    packages: list[PackageInfo] = field(default_factory=list)  #: logistics package pool
+    car_pads: dict[int, CarPadInfo] = field(default_factory=dict)  #: car vehicle index -> roof pad
+    car_bodies: list[int] = field(default_factory=list)  #: body id per car (car k = vehicle n_drones + k)
 
     @property
     def n(self) -> int:
@@ -124,6 +168,8 @@ def compile_world(scn: Scenario) -> WorldModel:
 
     def geom(body: mujoco.MjsBody, kind: GeomKind, owner: int = -1, **kw: object) -> mujoco.MjsGeom:
         g = body.add_geom(**kw)
+        if kind not in (GeomKind.DRONE, GeomKind.PACKAGE):
+            g.conaffinity = 3  # packages (contype 2) rest on everything but drones
         kinds.append(int(kind))
         owners.append(owner)
         return g
@@ -247,7 +293,37 @@ def compile_world(scn: Scenario) -> WorldModel:
         else:
             assert isinstance(player, CarPlayer)
             spawn[i] = (v.pos_w[0], v.pos_w[1], pad_top[v.pad] - PAD_THICKNESS)
-            _add_car(spec, geom, i, v, spawn[i], spawn_yaw[i])
+            _add_car(spec, geom, i, v, spawn[i], spawn_yaw[i], player)
+    n_pkg = _package_pool(scn, n_drones)
+    pkg_size = scn.logistics.packageSize if scn.logistics is not None else 0.3
+    for k in range(n_pkg):
+        _add_package(spec, geom, k, _park_pos(w.origin, k), pkg_size)
+    drone_names = [v.name for v in vehicles[:n_drones]]
+    for k in range(n_pkg):
+        for dn in drone_names:
+            spec.add_equality(
+                name=f"pkg{k}_{dn}",
+                type=mujoco.mjtEq.mjEQ_WELD,
+                objtype=mujoco.mjtObj.mjOBJ_BODY,
+                name1=dn,
+                name2=f"package{k}",
+                active=False,
+                solref=[0.01, 1.0],
+            )
+    roof = [
+        i for i, v in enumerate(vehicles) if v.kind == "car" and scn.players[v.player].playerFeatures.roofPad
+    ]
+    for i in roof:
+        for dn in drone_names:
+            spec.add_equality(
+                name=f"ride_{dn}_{vehicles[i].name}",
+                type=mujoco.mjtEq.mjEQ_WELD,
+                objtype=mujoco.mjtObj.mjOBJ_BODY,
+                name1=dn,
+                name2=vehicles[i].name,
+                active=False,
+                solref=[0.01, 1.0],
+            )
     mj = spec.compile()
     assert mj.ngeom == len(kinds)
     pads = {
@@ -262,6 +338,36 @@ def compile_world(scn: Scenario) -> WorldModel:
         if len(vehicles) > n_drones
         else -1
     )
+    eq = lambda name: mujoco.mj_name2id(mj, mujoco.mjtObj.mjOBJ_EQUALITY, name)  # noqa: E731
+    packages = []
+    for k in range(n_pkg):
+        b = mujoco.mj_name2id(mj, mujoco.mjtObj.mjOBJ_BODY, f"package{k}")
+        jnt = mj.body_jntadr[b]
+        packages.append(
+            PackageInfo(
+                index=k,
+                body=b,
+                geom=int(mj.body_geomadr[b]),
+                qpos_adr=int(mj.jnt_qposadr[jnt]),
+                qvel_adr=int(mj.jnt_dofadr[jnt]),
+                weld=tuple(eq(f"pkg{k}_{dn}") for dn in drone_names),
+                park_w=_park_pos(w.origin, k),
+                size=pkg_size,
+            )
+        )
+    car_bodies = [mujoco.mj_name2id(mj, mujoco.mjtObj.mjOBJ_BODY, v.name) for v in vehicles[n_drones:]]
+    car_pads: dict[int, CarPadInfo] = {}
+    for i in roof:
+        player = scn.players[vehicles[i].player]
+        size = player.playerFeatures.roofPadSize
+        car_pads[i] = CarPadInfo(
+            car=i,
+            body=car_bodies[i - n_drones],
+            geom=mujoco.mj_name2id(mj, mujoco.mjtObj.mjOBJ_GEOM, f"{vehicles[i].name}_roofpad"),
+            offset_b=ROOF_PAD_OFFSET,
+            size=size,
+            weld=tuple(eq(f"ride_{dn}_{vehicles[i].name}") for dn in drone_names),
+        )
     return WorldModel(
         scenario=scn,
         mj=mj,
@@ -280,6 +386,9 @@ def compile_world(scn: Scenario) -> WorldModel:
         spawn_pos_w=spawn,
         spawn_yaw=spawn_yaw,
         base_stations=list(w.baseStations),
+        packages=packages,
+        car_pads=car_pads,
+        car_bodies=car_bodies,
     )
 
 
@@ -321,19 +430,81 @@ def _add_drone(
         )
 
 
-def _add_car(spec: mujoco.MjSpec, geom, i: int, v: VehicleSpec, pos: np.ndarray, yaw: float) -> None:
-    """A kinematic (mocap) box body for a car/truck; its base at ``pos``."""
+CAR_HALF = (3.0, 1.2, 1.1)  #: m, half sizes of a car's box (its base 0.1 m above the road)
+#: m, top centre of the roof pad in the car frame (x forward): 1.5 m behind the centre, as the original
+ROOF_PAD_OFFSET = (-1.5, 0.0, 0.1 + 2 * CAR_HALF[2] + PAD_THICKNESS)
+
+
+def _add_car(
+    spec: mujoco.MjSpec, geom, i: int, v: VehicleSpec, pos: np.ndarray, yaw: float, player: CarPlayer
+) -> None:
+    """A kinematic (mocap) box body for a car/truck, its base at ``pos``, x forward; optional roof pad."""
     body = spec.worldbody.add_body(name=v.name, pos=pos.tolist(), quat=_yaw_quat(yaw), mocap=True)
+    hx, hy, hz = CAR_HALF
     geom(
         body,
         GeomKind.CAR,
         i,
         name=f"{v.name}_body",
         type=_BOX,
-        size=[3.0, 1.2, 1.1],
-        pos=[0, 0, 1.2],
+        size=[hx, hy, hz],
+        pos=[0, 0, 0.1 + hz],
         rgba=[0.1, 0.25, 0.8, 1.0],
         group=GROUP_VEHICLE,
+    )
+    f = player.playerFeatures
+    if f.roofPad:
+        ox, oy, oz = ROOF_PAD_OFFSET
+        geom(
+            body,
+            GeomKind.PAD,
+            i,
+            name=f"{v.name}_roofpad",
+            type=_BOX,
+            size=[f.roofPadSize / 2, f.roofPadSize / 2, PAD_THICKNESS / 2],
+            pos=[ox, oy, oz - PAD_THICKNESS / 2],
+            rgba=list(PAD_RGBA["truck"]),
+            group=GROUP_PAD,
+        )
+
+
+def _package_pool(scn: Scenario, n_drones: int) -> int:
+    """How many package bodies the world needs: none without logistics drones."""
+    lg = scn.logistics
+    uses = any(
+        isinstance(p, DronePlayer) and any(s in MISSION_SCRIPTS for s in p.algorithmScripts)
+        for p in scn.players
+    )
+    if n_drones == 0 or not uses or (lg is not None and not lg.enabled):
+        return 0
+    if lg is not None and lg.packagePool is not None:
+        return lg.packagePool
+    return max(4, 3 * n_drones)
+
+
+def _park_pos(origin: tuple[float, float], k: int) -> tuple[float, float, float]:
+    """Parking spot of package ``k``: below the ground, out of every contact (m)."""
+    return (origin[0] + 1.0 + 0.6 * (k % 100), origin[1] + 1.0 + 0.6 * (k // 100), -5.0)
+
+
+def _add_package(spec: mujoco.MjSpec, geom, k: int, pos: tuple[float, float, float], size: float) -> None:
+    """A package cube, parked: contacts off and gravity compensated until a mission places it."""
+    body = spec.worldbody.add_body(name=f"package{k}", pos=list(pos))
+    body.add_freejoint(name=f"package{k}_free")
+    body.gravcomp = 1.0
+    geom(
+        body,
+        GeomKind.PACKAGE,
+        -1,
+        name=f"package{k}_box",
+        type=_BOX,
+        size=[size / 2] * 3,
+        mass=1.0,
+        rgba=[0.75, 0.55, 0.3, 1.0],
+        group=GROUP_VEHICLE,
+        contype=0,
+        conaffinity=0,
+        friction=[1.0, 0.02, 0.001],
     )
 
 

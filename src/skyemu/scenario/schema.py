@@ -18,6 +18,8 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, model_validator
 
+from skyemu.net.config import Network  # the `network` section (skyemu.net.config)
+
 G = 9.81  #: standard gravity used for thrust checks, m/s²
 PAD_THICKNESS = 0.08  #: m
 
@@ -80,6 +82,10 @@ class CarFeatures(Strict):
     batteryVoltage: PosF = 11.1  # V
     batteryStartPercentage: Annotated[float, Field(ge=0, le=100)] = 100.0  # %
     maxSpeedAllowed: PosF | None = None  # m/s
+    # --- skyemu extensions (kinematic bicycle model, roof pad) ---
+    wheelBase: PosF = 4.0  # m
+    roofPad: bool = False  # a drone pad on the roof (the fourth scenario's truck)
+    roofPadSize: PosF = 2.0  # m, side of the square roof pad
 
 
 class LidarFeatures(Strict):
@@ -93,6 +99,11 @@ class LidarFeatures(Strict):
     pointsPerSecond: PosF = 1.0  # rays/s
     rangeNoise: NonNeg = 0.0  # m, Gaussian sigma (skyemu)
     dropout: Annotated[float, Field(ge=0, lt=1)] = 0.0  # probability a ray returns nothing (skyemu)
+    # --- skyemu mounting and outputs ---
+    mount: Literal["body", "level"] = "body"  # body-fixed, or levelled (gimbal: follows the heading only)
+    offset: Vec3 = (0.0, 0.0, 0.0)  # m, sensor position in the vehicle frame (x forward, y left, z up)
+    sectors: Annotated[int, Field(ge=1, le=360)] = 8  # nearest distance per sector around the heading
+    logRate: NonNeg = 1.0  # scans/s per vehicle written to lidar.parquet (0 = none)
 
 
 class DepthCameraFeatures(Strict):
@@ -105,6 +116,8 @@ class DepthCameraFeatures(Strict):
     pixelWidth: Annotated[int, Field(ge=1, le=4096)] = 256
     pixelHeight: Annotated[int, Field(ge=1, le=4096)] = 256
     tiltDeg: Annotated[float, Field(ge=-90, le=90)] = 0.0  # deg, nose-down positive (skyemu)
+    mount: Literal["body", "level"] = "body"  # body-fixed, or levelled (gimbal: follows the heading only)
+    offset: Vec3 = (0.0, 0.0, 0.0)  # m, camera position in the vehicle frame (x forward, y left, z up)
 
     @model_validator(mode="after")
     def _clip_order(self) -> DepthCameraFeatures:
@@ -382,6 +395,68 @@ class Outputs(Strict):
     plots: bool = True
 
 
+#: behaviour names that make a drone a logistics (mission) drone; the world then gets package bodies
+MISSION_SCRIPTS = (
+    "DroneInternalLogistics", "DroneInternalLogistics2", "DroneRouthPlanning", "DroneCurrentState",
+    "DronePathPlanning",
+)  # fmt: skip
+
+
+class FixedMission(Strict):
+    """A scripted mission of the ``logistics`` section (besides the generated ones)."""
+
+    at: NonNeg = 0.0  # s, arrival time at the logistics centre
+    pickup: str  # pickup pad name
+    customer: str  # customer pad name
+    packageWeight: NonNeg = 1.0  # kg
+    priority: Annotated[int, Field(ge=0, le=2)] = 0
+    vehicle: str | None = None  # only this drone may take it (default: the assignment policy decides)
+    viaTruck: str | None = None  # a car with a roof pad: after pick-up, land on it, ride, then deliver
+
+
+class Logistics(Strict):
+    """The logistics centre (original ``LogisticCenter`` Inspector settings plus skyemu's queue and policy).
+
+    Missions arrive every ``missionInterval`` s from ``firstMissionAt`` for the whole run (0 = a new mission
+    whenever a drone is free and the queue is empty), wait in a queue ordered by priority then arrival, and
+    go to a free drone chosen by ``policy``.
+    """
+
+    enabled: bool = True
+    firstMissionAt: NonNeg = 5.0  # s (the original waits 5 s)
+    missionInterval: NonNeg | tuple[NonNeg, NonNeg] = 5.0  # s; [low, high] with intervalDistribution
+    intervalDistribution: Literal["fixed", "uniform", "exponential"] = "fixed"
+    randomPickupAndDelivery: bool = False  # False: pads in name order (first unused); True: random unused
+    policy: Literal["first-free", "nearest", "battery-aware"] = "first-free"
+    packageWeight: tuple[NonNeg, NonNeg] = (0.1, 5.0)  # kg, uniform
+    priorities: list[Annotated[int, Field(ge=0, le=2)]] = Field(default_factory=lambda: [0, 1, 2])
+    maxVelocity: PosF = 19.0  # m/s (the original's setDroneSpeed)
+    maxMissions: Annotated[int, Field(ge=0)] | None = None  # generated missions in total; None = no limit
+    maxQueue: Annotated[int, Field(ge=1)] = 100  # generation pauses while this many missions wait
+    pickupPads: list[str] | None = None  # default: every pad of kind pickup
+    customerPads: list[str] | None = None  # default: every pad of kind customer
+    packagePool: Annotated[int, Field(ge=1, le=1000)] | None = None  # package bodies; default 3 per drone
+    packageSize: Annotated[float, Field(gt=0.05, le=1.0)] = 0.3  # m, cube side
+    statusInterval: PosF = 5.0  # s between drone status reports
+    minBatteryPercent: Annotated[float, Field(ge=0, le=100)] = 25.0  # battery-aware: reserve at the end
+    missions: list[FixedMission] = Field(default_factory=list)
+
+    @model_validator(mode="after")
+    def _interval(self) -> Logistics:
+        iv = self.missionInterval
+        if self.intervalDistribution == "uniform" and not isinstance(iv, tuple):
+            raise ValueError('intervalDistribution "uniform" needs missionInterval [low, high] (s)')
+        if self.intervalDistribution != "uniform" and isinstance(iv, tuple):
+            raise ValueError('missionInterval [low, high] needs intervalDistribution "uniform"')
+        if isinstance(iv, tuple) and iv[1] < iv[0]:
+            raise ValueError(f"missionInterval: high ({iv[1]}) must be >= low ({iv[0]})")
+        if self.packageWeight[1] < self.packageWeight[0]:
+            raise ValueError("packageWeight: [min, max] with max >= min (kg)")
+        if not self.priorities:
+            raise ValueError("priorities: give at least one of 0, 1, 2")
+        return self
+
+
 class Scenario(Strict):
     """A whole scenario file."""
 
@@ -394,3 +469,5 @@ class Scenario(Strict):
     world: World | None = None
     spawn: list[SpawnGroup] | None = None
     outputs: Outputs = Field(default_factory=Outputs)
+    network: Network | None = None  # None: no network unless `skyemu run --network sim`
+    logistics: Logistics | None = None  # None: defaults when a drone runs a mission behaviour

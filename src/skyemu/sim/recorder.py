@@ -102,6 +102,9 @@ class Recorder:
         ):
             c[key][self.k : self.k + nd] = src
             c[key][self.k + nd : self.k + n] = math.nan
+        if n > nd:  # cars: battery level and power by the same interface (no voltage model)
+            c["battery_pct"][self.k + nd : self.k + n] = st.car_soc * 100.0
+            c["power_w"][self.k + nd : self.k + n] = st.car_power_w
         c["target_x"][s], c["target_y"][s], c["target_z"][s] = (
             st.target[:, 0],
             st.target[:, 1],

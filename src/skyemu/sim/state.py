@@ -10,6 +10,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from skyemu.dynamics.car import C_START_SOC, car_matrix
 from skyemu.model.arrays import airframe_matrix, battery_matrix
 from skyemu.model.world import WorldModel
 
@@ -27,7 +28,9 @@ class WorldState:
         vel_int (D, 3): controller integrators. payload_kg (D,): carried mass known to the controller.
         soc (D,) 0..1, energy_used_j (D,) J, power_w (D,) W, voltage_v (D,) V.
         task (N,) int: index into ``task_names``. collisions (N,) int: collision count.
-        car_pos_w (C, 3), car_yaw (C,): kinematic cars (mocap bodies).
+        car_pos_w (C, 3), car_quat_w (C, 4): kinematic cars (views of their mocap pose); car_yaw (C,) rad,
+        car_speed (C,) m/s, car_steer (C,) rad, car_vel_w (C, 3) m/s; car_controlled (C,) bool;
+        car_soc (C,) 0..1, car_energy_used_j (C,) J, car_power_w (C,) W; C (C, N_CAR) car constants.
     """
 
     def __init__(self, model: WorldModel) -> None:
@@ -66,6 +69,16 @@ class WorldState:
         nc = n - nd
         self.car_pos_w = d.mocap_pos[model.car_mocap0 : model.car_mocap0 + nc] if nc else np.zeros((0, 3))
         self.car_quat_w = d.mocap_quat[model.car_mocap0 : model.car_mocap0 + nc] if nc else np.zeros((0, 4))
+        cars = [model.player(i).playerFeatures for i in range(nd, n)]
+        self.C = car_matrix(cars, model.scenario.battery, model.scenario.physics.gravity)  # type: ignore[arg-type]
+        self.car_yaw = model.spawn_yaw[nd:].copy()
+        self.car_speed = np.zeros(nc)
+        self.car_steer = np.zeros(nc)
+        self.car_vel_w = np.zeros((nc, 3))
+        self.car_controlled = np.zeros(nc, dtype=np.bool_)
+        self.car_soc = self.C[:, C_START_SOC].copy()
+        self.car_energy_used_j = np.zeros(nc)
+        self.car_power_w = np.zeros(nc)
         mujoco.mj_forward(mj, d)
 
     def task_code(self, name: str) -> int:
@@ -81,9 +94,8 @@ class WorldState:
         return np.concatenate([self.pos_w, self.car_pos_w], axis=0)
 
     def all_vel_w(self) -> np.ndarray:
-        """(N, 3) velocities of every vehicle, m/s (cars: 0 until they move)."""
-        nc = self.model.n - self.model.n_drones
-        return np.concatenate([self.vel_w, np.zeros((nc, 3))], axis=0)
+        """(N, 3) velocities of every vehicle (drones then cars), m/s (a new array)."""
+        return np.concatenate([self.vel_w, self.car_vel_w], axis=0)
 
     def all_quat_w(self) -> np.ndarray:
         """(N, 4) orientations (scalar-first) of every vehicle."""

@@ -1,0 +1,380 @@
+"""The scenario's ``network`` section (pydantic v2): radios, propagation, association, apps, emulation.
+
+Keys are camelCase like the rest of the file format; units are SI / dB / dBm, angles in degrees. Every key
+has a default, so ``"network": {}`` is a simulated network with Mininet-WiFi's radio defaults (14 dBm, 5 dBi,
+channel 1, 802.11g, noise floor -91 dBm, CCA -90 dBm) and its default propagation (log-distance, exponent 3).
+
+Radios: ``radio`` is the default of every vehicle, ``groups.<group>`` overrides it per player group (only
+the keys given); ``baseStationRadio`` is the default of every base station, ``baseStations.<name>``
+overrides it per station (``world.baseStations``). Cross-field rules (groups and stations that exist, a
+network tick not above the physics rate) are registered with :func:`skyemu.scenario.checks.register_check`
+the first time a :class:`Network` is validated.
+
+Imports pydantic, the standard library and the channel library's constants (pure NumPy) only.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from skyemu.net.propagation import AIR_TO_GROUND_ENVIRONMENTS, PROPAGATION_MODELS
+from skyemu.net.radio import DEFAULT_CCA_DBM, DEFAULT_NOISE_DBM, MODES
+
+if TYPE_CHECKING:
+    from skyemu.net.propagation import PropagationConfig
+    from skyemu.net.radio import Radio
+    from skyemu.scenario.errors import Problem
+    from skyemu.scenario.schema import Scenario
+
+PosF = Annotated[float, Field(gt=0)]
+NonNeg = Annotated[float, Field(ge=0)]
+_MININET_MODELS = ("friis", "logDistance", "logNormalShadowing", "ITU", "twoRayGround")
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", validate_assignment=True, populate_by_name=True)
+
+
+class RadioConfig(_Strict):
+    """Radio of a node: tx power (dBm), antenna gain (dBi, tx and rx), antenna height above the node (m),
+    802.11 channel or an explicit ``frequency`` (GHz, wins over the channel), 802.11 ``mode`` (rate set
+    b/g/a/n), receiver noise floor and CCA threshold (dBm)."""
+
+    txPower: Annotated[float, Field(ge=-30, le=40)] = 14.0
+    antennaGain: Annotated[float, Field(ge=-20, le=40)] = 5.0
+    heightOffset: float = 0.0
+    channel: Annotated[int, Field(ge=1, le=177)] = 1
+    frequency: Annotated[float, Field(gt=0.1, le=100)] | None = None  # GHz
+    mode: Literal["b", "g", "a", "n"] = "g"
+    noiseFloor: Annotated[float, Field(ge=-130, le=-30)] = DEFAULT_NOISE_DBM
+    cca: Annotated[float, Field(ge=-130, le=-30)] = DEFAULT_CCA_DBM
+
+    @model_validator(mode="after")
+    def _channel_exists(self) -> RadioConfig:
+        if self.frequency is None:
+            ch = self.channel
+            if not (1 <= ch <= 14 or 32 <= ch <= 177):
+                raise ValueError(f"802.11 channel {ch} does not exist (1-14 at 2.4 GHz, 32-177 at 5 GHz)")
+            if self.mode == "a" and ch <= 14:
+                raise ValueError(f"802.11a is a 5 GHz mode; channel {ch} is 2.4 GHz (use e.g. 36)")
+            if self.mode in ("b", "g") and ch > 14:
+                raise ValueError(f"802.11{self.mode} is a 2.4 GHz mode; channel {ch} is 5 GHz (use 1-14)")
+        return self
+
+    def freq_hz(self) -> float:
+        """Carrier frequency (Hz)."""
+        if self.frequency is not None:
+            return self.frequency * 1e9
+        ch = self.channel
+        mhz = (2484.0 if ch == 14 else 2407.0 + 5.0 * ch) if ch <= 14 else 5000.0 + 5.0 * ch
+        return mhz * 1e6
+
+    def merged(self, override: RadioConfig | None) -> RadioConfig:
+        """This radio with the keys ``override`` sets explicitly replaced."""
+        if override is None:
+            return self
+        return self.model_copy(update={k: getattr(override, k) for k in override.model_fields_set})
+
+
+class PropagationSection(_Strict):
+    """Propagation model (Mininet-WiFi spelling, plus ``airToGround``) and its parameters.
+
+    ``exp``, ``refDistance`` (m), ``refLoss`` (dB, null = Friis at refDistance), ``systemLoss`` (linear),
+    ``minDistance`` (m): log-distance family / Friis. ``shadowingSigma`` (dB) and ``decorrelation`` (m):
+    the spatially correlated log-normal shadowing field, always on for ``logNormalShadowing``, on for the
+    other models when ``shadowing`` is true. ITU: ``nFloors``, ``floorLoss``, ``powerLossCoeff``,
+    ``ituContinuous``. twoRayGround: ``minHeight``. airToGround: ``environment``. Buildings: with
+    ``buildings`` true a blocked link gets the model's NLoS branch (airToGround) or ``nlosExtraLoss`` plus
+    ``wallLoss`` dB per wall crossed.
+    """
+
+    model: str = "logDistance"
+    exp: PosF = 3.0
+    refDistance: PosF = 1.0
+    refLoss: float | None = None
+    systemLoss: Annotated[float, Field(ge=1)] = 1.0
+    minDistance: PosF = 0.1
+    shadowing: bool | None = None
+    shadowingSigma: NonNeg = 2.0
+    decorrelation: PosF = 50.0
+    nFloors: Annotated[int, Field(ge=0)] = 0
+    floorLoss: NonNeg = 0.0
+    powerLossCoeff: NonNeg = 0.0
+    ituContinuous: bool = False
+    minHeight: PosF = 1.0
+    environment: str = "urban"
+    buildings: bool = True
+    nlosExtraLoss: NonNeg = 0.0
+    wallLoss: NonNeg = 10.0
+
+    @model_validator(mode="after")
+    def _known(self) -> PropagationSection:
+        if self.model not in PROPAGATION_MODELS:
+            raise ValueError(
+                f"unknown propagation model '{self.model}'; known: {', '.join(PROPAGATION_MODELS)}"
+            )
+        key = self.environment.lower().replace("_", "-")
+        if self.model == "airToGround" and key not in AIR_TO_GROUND_ENVIRONMENTS and key != "denseurban":
+            raise ValueError(
+                f"unknown airToGround environment '{self.environment}'; known: "
+                f"{', '.join(AIR_TO_GROUND_ENVIRONMENTS)}"
+            )
+        return self
+
+    def uses_shadowing(self) -> bool:
+        """Whether the run keeps a shadowing field."""
+        return self.model == "logNormalShadowing" or bool(self.shadowing)
+
+    def to_config(self) -> PropagationConfig:
+        """The channel library's :class:`~skyemu.net.propagation.PropagationConfig`."""
+        from skyemu.net.propagation import PropagationConfig
+
+        return PropagationConfig(
+            model=self.model,
+            exp=self.exp,
+            ref_distance_m=self.refDistance,
+            ref_loss_db=self.refLoss,
+            system_loss=self.systemLoss,
+            min_distance_m=self.minDistance,
+            sigma_db=self.shadowingSigma,
+            decorrelation_m=self.decorrelation,
+            n_floors=self.nFloors,
+            floor_loss_db=self.floorLoss,
+            power_loss_coeff=self.powerLossCoeff,
+            itu_continuous=self.ituContinuous,
+            min_height_m=self.minHeight,
+            environment=self.environment,
+            nlos_extra_db=self.nlosExtraLoss,
+            wall_loss_db=self.wallLoss,
+        )
+
+
+class Association(_Strict):
+    """Association to base stations: join the best station with RSSI >= ``threshold`` (dBm); stay while
+    the serving RSSI >= threshold - ``hysteresis`` (dB); hand over to a station ``hysteresis`` dB stronger
+    after ``minDwell`` s with the current one."""
+
+    threshold: Annotated[float, Field(ge=-130, le=0)] = DEFAULT_CCA_DBM
+    hysteresis: NonNeg = 3.0
+    minDwell: NonNeg = 1.0
+
+
+class Mac(_Strict):
+    """MAC and forwarding: ``retryLimit`` attempts per unicast frame (802.11 short retry limit 7),
+    ``backoff`` random (drawn) or mean, ``backhaulLatency`` (s) of the wired link between base stations,
+    ``headerBytes`` added to every payload (IP + UDP + 802.11 header / FCS / LLC)."""
+
+    retryLimit: Annotated[int, Field(ge=1, le=32)] = 7
+    backoff: Literal["random", "mean"] = "random"
+    backhaulLatency: NonNeg = 0.001
+    headerBytes: Annotated[int, Field(ge=0, le=256)] = 64
+    queueLimit: Annotated[int, Field(ge=1)] = 1000  # frames waiting per transmitter before drops
+
+
+class Missions(_Strict):
+    """Mission delivery from the logistics centre: retransmit every ``ackTimeout`` s until acknowledged,
+    at most ``maxAttempts`` times (then the mission is reported undeliverable)."""
+
+    ackTimeout: PosF = 1.0
+    maxAttempts: Annotated[int, Field(ge=1)] = 60
+
+
+class EmuApp(_Strict):
+    """A command started inside a node's namespace at run start (``node``: vehicle or station name)."""
+
+    node: Annotated[str, Field(min_length=1)]
+    cmd: Annotated[list[str], Field(min_length=1)]
+
+
+class EmuLimits(_Strict):
+    """cgroup v2 limits of the processes started in a node: ``cpu`` (cores), ``memoryMb`` (MiB)."""
+
+    cpu: Annotated[float, Field(gt=0, le=1024)] | None = None
+    memoryMb: Annotated[float, Field(gt=0)] | None = None
+
+
+class Emulation(_Strict):
+    """The emulated mode (``mode: "emu"``, see ``docs/emulation.md``): ``subnet`` of the ``wlan0``
+    addresses (base stations first), ``pcap`` (write ``medium.pcap``), ``apps`` (commands started in nodes),
+    ``groups`` (per player group or base-station name: cgroup ``cpu`` / ``memoryMb`` limits), ``uplink``
+    (routed veth from the centre base station to the host, ``10.254.0.1`` host side). ``backupSubnet`` is
+    reserved (unused)."""
+
+    subnet: str = "10.0.0.0/16"
+    backupSubnet: str = "172.17.0.0/16"
+    pcap: bool = False
+    apps: list[EmuApp] = Field(default_factory=list)
+    groups: dict[str, EmuLimits] = Field(default_factory=dict)
+    uplink: bool = False
+
+    @model_validator(mode="after")
+    def _subnet_ok(self) -> Emulation:
+        import ipaddress
+
+        try:
+            net = ipaddress.ip_network(self.subnet)
+        except ValueError as e:
+            raise ValueError(f"subnet {self.subnet!r} is not an IP network ({e}); e.g. 10.0.0.0/16") from None
+        if net.version != 4 or net.prefixlen > 30:
+            raise ValueError(f"subnet {self.subnet!r} must be IPv4 with a prefix of /30 or shorter")
+        try:
+            from skyemu.net.emu.checks import ensure_registered
+        except ImportError:  # pragma: no cover - partially initialised during the first import
+            return self
+        ensure_registered()
+        return self
+
+
+class Network(_Strict):
+    """The ``network`` section.
+
+    ``mode``: ``off``, ``sim`` (discrete events in simulation time, the default) or ``emu`` (real Linux
+    stacks, next issue); ``skyemu run --network`` overrides it. ``compat: "mininet-wifi"`` reproduces
+    Mininet-WiFi's integer-truncated RSSI and coverage range (no buildings, no shadowing). ``tickRate``
+    (Hz): link-table and association updates. ``statusInterval`` (s): periodic drone status reports.
+    ``centre``: base station hosting the logistics centre (default: the first one). ``adhoc``: drones may
+    send directly to each other. ``rssiLogInterval`` (s): period of ``rssi/<node>_rssi.csv`` rows.
+    """
+
+    mode: Literal["off", "sim", "emu"] = "sim"
+    compat: Literal["mininet-wifi"] | None = None
+    tickRate: PosF = 20.0
+    radio: RadioConfig = Field(default_factory=RadioConfig)
+    groups: dict[str, RadioConfig] = Field(default_factory=dict)
+    baseStationRadio: RadioConfig = Field(default_factory=RadioConfig)
+    baseStations: dict[str, RadioConfig] = Field(default_factory=dict)
+    propagation: PropagationSection = Field(default_factory=PropagationSection)
+    association: Association = Field(default_factory=Association)
+    mac: Mac = Field(default_factory=Mac)
+    statusInterval: PosF = 5.0
+    missions: Missions = Field(default_factory=Missions)
+    centre: str | None = None
+    adhoc: bool = True
+    rssiLogInterval: PosF = 1.0
+    emulation: Emulation = Field(default_factory=Emulation)
+
+    @model_validator(mode="after")
+    def _rules(self) -> Network:
+        _ensure_check_registered()
+        if self.compat == "mininet-wifi" and self.propagation.model not in _MININET_MODELS:
+            raise ValueError(
+                f"compat 'mininet-wifi' supports the models {', '.join(_MININET_MODELS)}, "
+                f"not '{self.propagation.model}'"
+            )
+        return self
+
+    def vehicle_radio(self, group: str) -> RadioConfig:
+        """Radio of a vehicle of player group ``group``."""
+        return self.radio.merged(self.groups.get(group))
+
+    def station_radio(self, name: str) -> RadioConfig:
+        """Radio of base station ``name``."""
+        return self.baseStationRadio.merged(self.baseStations.get(name))
+
+
+def radio_set(configs: list[RadioConfig]) -> Radio:
+    """A channel-library :class:`~skyemu.net.radio.Radio` of len(configs) nodes (802.11 mode: the first's)."""
+    import numpy as np
+
+    from skyemu.net.radio import Radio
+
+    mode = configs[0].mode if configs else "g"
+    return Radio(
+        n=len(configs),
+        tx_power_dbm=np.array([c.txPower for c in configs], dtype=float),
+        gain_dbi=np.array([c.antennaGain for c in configs], dtype=float),
+        height_offset_m=np.array([c.heightOffset for c in configs], dtype=float),
+        freq_hz=np.array([c.freq_hz() for c in configs], dtype=float),
+        noise_dbm=np.array([c.noiseFloor for c in configs], dtype=float),
+        cca_dbm=np.array([c.cca for c in configs], dtype=float),
+        mode=mode,
+    )
+
+
+# ---- cross-field rules ------------------------------------------------------------------------------
+def check_network(scn: Scenario) -> tuple[list[Problem], list[Problem]]:
+    """Rules that need the rest of the scenario: groups and stations named in the section exist, one 802.11
+    mode, a network tick not above the physics rate, a centre that is a base station."""
+    from skyemu.scenario.errors import Problem
+
+    errors: list[Problem] = []
+    warnings: list[Problem] = []
+    net: Network | None = getattr(scn, "network", None)
+    if net is None:
+        return errors, warnings
+    groups = [p.group for p in scn.players]
+    stations = [b.name for b in (scn.world.baseStations if scn.world else [])]
+    for g in net.groups:
+        if g not in groups:
+            errors.append(
+                Problem(f"network.groups.{g}", f"no player has group '{g}'; groups: {', '.join(groups)}")
+            )
+    for s in net.baseStations:
+        if s not in stations:
+            known = ", ".join(stations) or "none (add world.baseStations)"
+            errors.append(Problem(f"network.baseStations.{s}", f"no base station '{s}'; stations: {known}"))
+    if net.centre is not None and net.centre not in stations:
+        known = ", ".join(stations) or "none (add world.baseStations)"
+        errors.append(Problem("network.centre", f"no base station '{net.centre}'; stations: {known}"))
+    modes = {net.vehicle_radio(g).mode for g in groups} | {net.station_radio(s).mode for s in stations}
+    if len(modes) > 1:
+        errors.append(
+            Problem("network", f"every radio must use the same 802.11 mode, got {', '.join(sorted(modes))}")
+        )
+    rate = 1.0 / scn.physics.timestep
+    if net.tickRate > rate + 1e-9:
+        errors.append(
+            Problem("network.tickRate", f"{net.tickRate:g} Hz exceeds the physics rate {rate:g} Hz; lower it")
+        )
+    if net.mode != "off" and not stations:
+        warnings.append(
+            Problem("network", "no world.baseStations: vehicles never associate (drone-to-drone links only)")
+        )
+    if net.compat == "mininet-wifi" and scn.world is not None and (scn.world.buildings or scn.world.city):
+        warnings.append(
+            Problem("network.compat", "Mininet-WiFi compatibility ignores buildings (as Mininet-WiFi does)")
+        )
+    if not math.isfinite(net.association.threshold):
+        errors.append(Problem("network.association.threshold", "must be a finite number of dBm"))
+    return errors, warnings
+
+
+_REGISTERED = False
+
+
+def _ensure_check_registered() -> None:
+    """Register :func:`check_network` with the scenario checks (once; lazily, as the scenario package
+    imports this module while it is itself being imported)."""
+    global _REGISTERED
+    if _REGISTERED:
+        return
+    try:
+        from skyemu.scenario import checks
+    except ImportError:  # pragma: no cover - partially initialised during the first import
+        return
+    if hasattr(checks, "register_check"):
+        checks.register_check(check_network)
+        _REGISTERED = True
+
+
+def describe_radio(r: RadioConfig) -> dict[str, Any]:
+    """JSON-able summary of a radio (for summaries and the viewer)."""
+    return {"tx_power_dbm": r.txPower, "gain_dbi": r.antennaGain, "freq_hz": r.freq_hz(), "mode": r.mode}
+
+
+__all__ = [
+    "MODES",
+    "Association",
+    "Emulation",
+    "Mac",
+    "Missions",
+    "Network",
+    "PropagationSection",
+    "RadioConfig",
+    "check_network",
+    "describe_radio",
+    "radio_set",
+]

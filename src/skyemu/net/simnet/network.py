@@ -1,0 +1,670 @@
+"""SimNetwork: the simulated-mode network — link tables, association, and datagrams as timed events.
+
+Every network tick (:meth:`SimNetwork.update`) recomputes the vehicle ↔ base-station link table in one
+batched :func:`~skyemu.net.channel.compute_links` call (line of sight on the building grid, shadowing) and
+steps the :class:`~skyemu.net.channel.Associator` (events ``attach``, ``handover``, ``coverage_lost``,
+``coverage_regained``). Datagrams (:meth:`send`) travel hop by hop:
+
+* vehicle → base station: over the air to the sender's serving station (none: lost, ``not_associated``),
+  then over the wired backhaul (``mac.backhaulLatency``) if the destination is another station;
+* base station → vehicle: backhaul to the vehicle's serving station, then over the air;
+* vehicle → vehicle: direct (ad hoc) when ``adhoc`` is on, else up and down through the stations;
+* broadcast: one transmission, every receiver draws its own loss (no ACK, no retry).
+
+An air hop takes the link at the moment it is transmitted: SNR → best-goodput rate and PER for the frame's
+length (:func:`~skyemu.net.per.per_table`), then :func:`~skyemu.net.mac.simulate_delivery` draws the
+attempts (backoff, retries, ACKs) from the network's seeded generator. Transmissions of one cell (a base
+station and its vehicles) and of one ad hoc sender are serialised: a frame starts when the previous one of
+the same medium has finished (queueing delay). Delivery time = queueing + airtime + retries (+ backhaul).
+Events run in (time, sequence) order, so a seed gives the same log.
+
+Pure NumPy + the channel library; no import of sim, viewer or cli (the extension wires it into a run).
+"""
+
+from __future__ import annotations
+
+import functools
+import heapq
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from skyemu.net.channel import (
+    Associator,
+    BuildingGrid,
+    PropagationConfig,
+    Radio,
+    ShadowingField,
+    compute_links,
+    coverage_radius_m,
+    mininet_range_m,
+    mininet_rssi_dbm,
+)
+from skyemu.net.mac import _attempt_costs, contention_windows, phy_timing
+from skyemu.net.per import per_table, rates_mbit_s
+from skyemu.net.transport import BROADCAST, GATEWAY, Address, Callback, Datagram, Timer, Transport, encode
+
+LENGTH_BUCKET = 64  #: frame lengths are rounded up to this many bytes for the PER tables
+
+
+@functools.lru_cache(maxsize=4096)
+def _costs(mode: str, length: int, rate: float, broadcast: bool) -> tuple[float, float]:
+    """(success, failure) time of one attempt without backoff (s), see :mod:`skyemu.net.mac`."""
+    ok, fail = _attempt_costs(length, np.float64(rate), mode, None, broadcast)
+    return float(ok), float(fail)
+
+
+@functools.lru_cache(maxsize=16)
+def _cw(mode: str, limit: int) -> tuple[np.ndarray, float]:
+    return contention_windows(limit, mode) + 1, phy_timing(mode).slot_s
+
+
+Emit = Callable[..., None]
+
+
+@dataclass
+class NetParams:
+    """Numbers the network needs (from the scenario's ``network`` section, or set directly in tests)."""
+
+    tick_rate_hz: float = 20.0
+    threshold_dbm: float = -90.0
+    hysteresis_db: float = 3.0
+    min_dwell_s: float = 1.0
+    retry_limit: int = 7
+    backoff: str = "random"
+    backhaul_latency_s: float = 0.001
+    header_bytes: int = 64
+    queue_limit: int = 1000
+    adhoc: bool = True
+    compat: str | None = None
+    shadowing: bool = False
+    #: free-form extras the caller wants in the summary
+    info: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class _Msg:
+    mid: int
+    src: int
+    dst: int  # final destination (BROADCAST for broadcasts)
+    port: int
+    payload: Any
+    size: int
+    sent_t: float
+    hops: list[tuple[str, int, int]]  # ("air" | "wire", tx, rx); rx = BROADCAST for a broadcast hop
+    attempts: int = 0
+    first_dist_m: float = math.nan
+
+
+def _sub(radio: Radio, idx: np.ndarray) -> Radio:
+    return Radio(
+        n=len(idx),
+        tx_power_dbm=radio.tx_power_dbm[idx],
+        gain_dbi=radio.gain_dbi[idx],
+        height_offset_m=radio.height_offset_m[idx],
+        freq_hz=radio.freq_hz[idx],
+        noise_dbm=radio.noise_dbm[idx],
+        cca_dbm=radio.cca_dbm[idx],
+        mode=radio.mode,
+    )
+
+
+def _cat(a: Radio, b: Radio) -> Radio:
+    return Radio(
+        n=len(a) + len(b),
+        tx_power_dbm=np.concatenate([a.tx_power_dbm, b.tx_power_dbm]),
+        gain_dbi=np.concatenate([a.gain_dbi, b.gain_dbi]),
+        height_offset_m=np.concatenate([a.height_offset_m, b.height_offset_m]),
+        freq_hz=np.concatenate([a.freq_hz, b.freq_hz]),
+        noise_dbm=np.concatenate([a.noise_dbm, b.noise_dbm]),
+        cca_dbm=np.concatenate([a.cca_dbm, b.cca_dbm]),
+        mode=a.mode,
+    )
+
+
+class SimNetwork(Transport):
+    """Discrete-event network in simulation time.
+
+    Args:
+        vehicle_names (N), station_names (M), station_pos (M, 3) m (antenna base: the mast top).
+        vehicle_radio (N nodes), station_radio (M nodes): channel-library radios.
+        config: propagation; grid: building grid for line of sight (None: open field).
+        params: :class:`NetParams`; seed: seed (int or SeedSequence) of the loss / backoff / shadowing draws.
+        emit: ``emit(kind, **fields)`` for network events (default: kept in :attr:`events`).
+
+    Arrays updated every tick (vehicles, (N,)): ``rssi_dbm`` (serving station, or the best one when not
+    connected), ``snr_db``, ``serving`` (station index, -1 none), ``connected``, ``rate_mbit_s``,
+    ``distance_m`` (to the serving / best station). ``coverage_radius_m`` (M,) per station.
+    """
+
+    def __init__(
+        self,
+        vehicle_names: list[str],
+        station_names: list[str],
+        station_pos: np.ndarray,
+        vehicle_radio: Radio,
+        station_radio: Radio,
+        config: PropagationConfig | None = None,
+        grid: BuildingGrid | None = None,
+        params: NetParams | None = None,
+        seed: int | np.random.SeedSequence = 0,
+        emit: Emit | None = None,
+    ) -> None:
+        self.p = params or NetParams()
+        self.names = list(vehicle_names) + list(station_names)
+        self.n_vehicles = n = len(vehicle_names)
+        self.n_stations = m = len(station_names)
+        self.station_pos = np.asarray(station_pos, dtype=np.float64).reshape(m, 3)
+        self.vradio, self.sradio = vehicle_radio, station_radio
+        self.radio_all = _cat(vehicle_radio, station_radio)
+        self.mode = vehicle_radio.mode
+        self.cfg = config or PropagationConfig()
+        # ad hoc links are computed on demand: no per-packet shadowing draw, so the shadowed model falls
+        # back to its median (log-distance with the same parameters)
+        self.cfg_pair = (
+            replace(self.cfg, model="logDistance") if self.cfg.model == "logNormalShadowing" else self.cfg
+        )
+        self.grid = grid
+        ss = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(int(seed))
+        s_mac, s_shadow = ss.spawn(2)
+        self.rng = np.random.default_rng(s_mac)
+        self.shadowing = (
+            ShadowingField(self.cfg.sigma_db, self.cfg.decorrelation_m, np.random.default_rng(s_shadow))
+            if (self.p.shadowing or self.cfg.model == "logNormalShadowing") and self.p.compat is None
+            else None
+        )
+        self.events: list[dict[str, Any]] = []
+        self._emit = emit or (lambda kind, **f: self.events.append({"event": kind, **f}))
+        self.assoc = Associator(n, self.p.threshold_dbm, self.p.hysteresis_db, self.p.min_dwell_s)
+        self.ever_attached = np.zeros(n, dtype=bool)
+        self.rssi_dbm = np.full(n, -np.inf)
+        self.snr_db = np.full(n, -np.inf)
+        self.serving = np.full(n, -1, dtype=np.int64)
+        self.connected = np.zeros(n, dtype=bool)
+        self.rate_mbit_s = np.zeros(n)
+        self.distance_m = np.full(n, np.nan)
+        self.los = np.ones(n, dtype=bool)
+        self.handovers = np.zeros(n, dtype=np.int64)
+        self.time_out_s = np.zeros(n)
+        self.veh_pos = np.zeros((n, 3))
+        self.down_snr = np.full((n, m), -np.inf)  # station j -> vehicle i
+        self.up_snr = np.full((m, n), -np.inf)  # vehicle i -> station j
+        self.down_rssi = np.full((n, m), -np.inf)
+        self.pair_dist = np.full((n, m), np.nan)
+        self.coverage_radius_m = self._coverage()
+        self.t = 0.0
+        self._last_update: float | None = None
+        self._heap: list[tuple[float, int, Callable[..., None], tuple]] = []
+        self._seq = 0
+        self._mid = 0
+        self._handlers: dict[int, list[tuple[int | None, Callback]]] = {}
+        self._busy: dict[tuple[str, int], float] = {}
+        self._pending: dict[tuple[str, int], int] = {}
+        self._pair_cache: dict[tuple[int, int], tuple[float, float]] = {}
+        # statistics
+        self.sent = np.zeros(n + m, dtype=np.int64)  # unicast, by sender
+        self.broadcasts = np.zeros(n + m, dtype=np.int64)
+        self.delivered = np.zeros(n + m, dtype=np.int64)  # by sender, end to end (unicast)
+        self.received = np.zeros(n + m, dtype=np.int64)  # by receiver (unicast + broadcast)
+        self.lost = np.zeros(n + m, dtype=np.int64)
+        self.link_counters: dict[
+            tuple[int, int], list[int]
+        ] = {}  # (src, dst): sent, delivered, lost, attempts, bytes
+        self.latencies: list[float] = []
+        #: one row per unicast message (and per broadcast receiver): see :meth:`message_log`
+        self.log: list[tuple] = []
+
+    # ------------------------------------------------------------------------------------ channel
+    def _coverage(self) -> np.ndarray:
+        out = np.full(self.n_stations, np.nan)
+        rx_gain = float(self.vradio.gain_dbi[0]) if self.n_vehicles else 5.0
+        rx_noise = float(self.vradio.noise_dbm[0]) if self.n_vehicles else -91.0
+        for j in range(self.n_stations):
+            tx, g, f = (
+                float(self.sradio.tx_power_dbm[j]),
+                float(self.sradio.gain_dbi[j]),
+                float(self.sradio.freq_hz[j]),
+            )
+            try:
+                if self.p.compat == "mininet-wifi":
+                    out[j] = mininet_range_m(self.cfg.model, tx, g, f / 1e9, rx_noise, exp=self.cfg.exp)
+                    continue
+                params = dict(self.cfg.model_params())
+                if self.cfg.model == "airToGround":
+                    params["height_m"] = 30.0
+                elif self.cfg.model == "twoRayGround":
+                    params |= {"h_tx_m": self.station_pos[j, 2], "h_rx_m": 30.0}
+                out[j] = coverage_radius_m(self.cfg.model, tx, g, rx_gain, rx_noise, f, **params)
+            except (ValueError, TypeError):
+                out[j] = math.nan
+        return out
+
+    def _links_down(self, veh_pos: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(rssi (N, M), snr down (N, M), path loss (N, M), los (N, M)) vehicles <- stations."""
+        if self.p.compat == "mininet-wifi":
+            d = np.linalg.norm(veh_pos[:, None, :] - self.station_pos[None, :, :], axis=2)
+            rssi = np.empty_like(d)
+            for j in range(self.n_stations):
+                rssi[:, j] = mininet_rssi_dbm(
+                    self.cfg.model, d[:, j], float(self.sradio.tx_power_dbm[j]),
+                    float(self.sradio.gain_dbi[j]),
+                    self.vradio.gain_dbi, float(self.sradio.freq_hz[j]) / 1e9, exp=self.cfg.exp,
+                )  # fmt: skip
+            pl = (
+                (self.sradio.tx_power_dbm + self.sradio.gain_dbi)[None, :]
+                + self.vradio.gain_dbi[:, None]
+                - rssi
+            )
+            return rssi, rssi - self.vradio.noise_dbm[:, None], pl, np.ones(d.shape, dtype=bool)
+        lt = compute_links(
+            veh_pos, self.station_pos, self.vradio, self.sradio, self.cfg, self.grid, shadowing=self.shadowing
+        )
+        self.pair_dist = lt.distance_m
+        return lt.rssi_dbm, lt.snr_db, lt.path_loss_db, lt.los
+
+    def update(self, t: float, veh_pos: np.ndarray) -> None:
+        """Network tick at time t (s): new link table from vehicle positions (N, 3) m, association, events.
+
+        Events due before t run first; those due exactly at t run after the update (call :meth:`advance`).
+        """
+        self.advance(t - 1e-9)
+        n, m = self.n_vehicles, self.n_stations
+        self.veh_pos = np.asarray(veh_pos, dtype=np.float64).reshape(n, 3).copy()
+        self._pair_cache.clear()
+        dt = 0.0 if self._last_update is None else t - self._last_update
+        self._last_update = t
+        if n == 0:
+            return
+        if m == 0:
+            self.time_out_s += dt
+            return
+        rssi, snr, pl, los = self._links_down(self.veh_pos)
+        if self.p.compat == "mininet-wifi":
+            self.pair_dist = np.linalg.norm(self.veh_pos[:, None, :] - self.station_pos[None, :, :], axis=2)
+        self.down_rssi, self.down_snr = rssi, snr
+        up_rssi = (
+            (self.vradio.tx_power_dbm + self.vradio.gain_dbi)[None, :] + self.sradio.gain_dbi[:, None] - pl.T
+        )
+        self.up_snr = up_rssi - self.sradio.noise_dbm[:, None]
+        old = self.assoc.serving.copy()
+        self.time_out_s += dt * (old < 0)
+        new, changed = self.assoc.step(rssi, dt)
+        rows = np.arange(n)
+        best = np.argmax(rssi, axis=1)
+        col = np.where(new >= 0, new, best)
+        self.serving[:] = new
+        self.connected[:] = new >= 0
+        self.rssi_dbm[:] = rssi[rows, col]
+        self.snr_db[:] = snr[rows, col]
+        self.distance_m[:] = self.pair_dist[rows, col]
+        self.los[:] = los[rows, col]
+        _, rate, _ = per_table(self.mode, 1500).lookup(self.snr_db)
+        self.rate_mbit_s[:] = np.where(self.connected, rate, 0.0)
+        for i in np.flatnonzero(changed):
+            self._association_event(int(i), int(old[i]), int(new[i]), t)
+
+    def _association_event(self, i: int, old: int, new: int, t: float) -> None:
+        name = self.names[i]
+        st = self.names
+        n = self.n_vehicles
+        rssi = round(float(self.rssi_dbm[i]), 2)
+        if old < 0 and new >= 0:
+            kind = "coverage_regained" if self.ever_attached[i] else "attach"
+            self.ever_attached[i] = True
+            self._emit(kind, vehicle=name, station=st[n + new], rssi_dbm=rssi, at=round(t, 6))
+        elif new < 0:
+            self._emit("coverage_lost", vehicle=name, station=st[n + old], rssi_dbm=rssi, at=round(t, 6))
+        else:
+            self.handovers[i] += 1
+            self._emit(
+                "handover",
+                vehicle=name,
+                station=st[n + new],
+                previous=st[n + old],
+                rssi_dbm=rssi,
+                at=round(t, 6),
+            )
+
+    def _air(self, tx: int, rx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(SNR dB, distance m) of air links tx -> rx (K,) at the current positions."""
+        n = self.n_vehicles
+        rx = np.asarray(rx, dtype=np.int64)
+        snr = np.full(len(rx), -np.inf)
+        dist = np.full(len(rx), np.nan)
+        todo = []
+        for k, r in enumerate(rx):
+            r = int(r)
+            if tx < n <= r:
+                snr[k], dist[k] = self.up_snr[r - n, tx], self.pair_dist[tx, r - n]
+            elif r < n <= tx:
+                snr[k], dist[k] = self.down_snr[r, tx - n], self.pair_dist[r, tx - n]
+            elif (tx, r) in self._pair_cache:
+                snr[k], dist[k] = self._pair_cache[(tx, r)]
+            else:
+                todo.append(k)
+        if todo:
+            idx = rx[todo]
+            pos = self._positions()
+            lt = compute_links(
+                pos[idx], pos[[tx]], _sub(self.radio_all, idx), _sub(self.radio_all, np.array([tx])),
+                self.cfg_pair, self.grid if self.p.compat is None else None,
+            )  # fmt: skip
+            snr[todo], dist[todo] = lt.snr_db[:, 0], lt.distance_m[:, 0]
+            for k, s, d in zip(todo, lt.snr_db[:, 0], lt.distance_m[:, 0], strict=True):
+                self._pair_cache[(tx, int(rx[k]))] = (float(s), float(d))
+        return snr, dist
+
+    def _positions(self) -> np.ndarray:
+        return np.concatenate([self.veh_pos, self.station_pos], axis=0)
+
+    # ------------------------------------------------------------------------------------ events
+    def now(self) -> float:
+        """Network clock (s): the time of the event being processed, else of the last advance/update."""
+        return self.t
+
+    def _at(self, t: float, fn: Callable[..., None], *args: Any) -> None:
+        self._seq += 1
+        heapq.heappush(self._heap, (t, self._seq, fn, args))
+
+    def call_later(self, delay_s: float, fn: Callable[[], None]) -> Timer:
+        """Run ``fn()`` at now + delay_s (simulation time)."""
+        if delay_s < 0:
+            raise ValueError(f"delay_s must be >= 0, got {delay_s}")
+        handle = Timer()
+        self._at(self.t + delay_s, self._timer, handle, fn)
+        return handle
+
+    @staticmethod
+    def _timer(handle: Timer, fn: Callable[[], None]) -> None:
+        if not handle.cancelled:
+            fn()
+
+    def next_event_time(self) -> float:
+        """Time of the next pending event (inf if none)."""
+        return self._heap[0][0] if self._heap else math.inf
+
+    def advance(self, t: float) -> int:
+        """Run every event due at or before t (s) in (time, sequence) order; returns how many ran."""
+        heap = self._heap
+        k = 0
+        while heap and heap[0][0] <= t + 1e-12:
+            te, _, fn, args = heapq.heappop(heap)
+            self.t = max(self.t, te)
+            fn(*args)
+            k += 1
+        self.t = max(self.t, t)
+        return k
+
+    # ------------------------------------------------------------------------------------ sending
+    def on_receive(self, node: Address, callback: Callback, port: int | None = None) -> None:
+        """Register ``callback(datagram)`` for datagrams received by ``node`` (on ``port`` or any)."""
+        self._handlers.setdefault(self.index(node), []).append((port, callback))
+
+    def send(
+        self, src: Address, dst: Address, payload: Any, *, port: int = 0, size_bytes: int | None = None
+    ) -> int:
+        """Send a datagram now; returns its id. Loss is recorded (event ``message_lost``), never raised."""
+        s, d = self.index(src), self.index(dst)
+        if s < 0:
+            raise ValueError("the source must be a node")
+        if d == s:
+            raise ValueError(f"{self.names[s]} cannot send to itself")
+        n = self.n_vehicles
+        size = (len(encode(payload)) if size_bytes is None else int(size_bytes)) + self.p.header_bytes
+        self._mid += 1
+        msg = _Msg(self._mid, s, d, port, payload, size, self.t, [])
+        if d == BROADCAST:
+            self.broadcasts[s] += 1
+        else:
+            self.sent[s] += 1
+        if d == GATEWAY:
+            if s >= n:
+                raise ValueError("GATEWAY is a vehicle's destination; base stations address nodes directly")
+            if self.serving[s] < 0:
+                return self._lose(msg, "not_associated")
+            msg.dst = d = n + int(self.serving[s])
+        if d != BROADCAST:
+            self._counter(s, d)[0] += 1
+        if d == BROADCAST:
+            msg.hops = [("air", s, BROADCAST)]
+        elif s < n and d < n:
+            if self.p.adhoc:
+                msg.hops = [("air", s, d)]
+            else:
+                msg.hops = [("air", s, GATEWAY), ("route", GATEWAY, d)]
+        elif s < n:  # vehicle -> station
+            msg.hops = [("air", s, GATEWAY), ("wire", GATEWAY, d)]
+        elif d < n:  # station -> vehicle
+            msg.hops = [("wire", s, GATEWAY), ("air", GATEWAY, d)]
+        else:
+            msg.hops = [("wire", s, d)]
+        self._hop(msg, 0, s)
+        return msg.mid
+
+    def _counter(self, s: int, d: int) -> list[int]:
+        c = self.link_counters.get((s, d))
+        if c is None:
+            c = self.link_counters[(s, d)] = [0, 0, 0, 0, 0]
+        return c
+
+    def _lose(self, msg: _Msg, reason: str) -> int:
+        if msg.dst != BROADCAST:
+            self.lost[msg.src] += 1
+            if msg.dst >= 0:
+                self._counter(msg.src, msg.dst)[2] += 1
+        self.log.append((msg.mid, msg.src, msg.dst, msg.port, msg.size, msg.sent_t, math.nan, msg.attempts,
+                         reason, msg.first_dist_m))  # fmt: skip
+        self._emit(
+            "message_lost", msg=msg.mid, src=self.names[msg.src],
+            dst="*" if msg.dst == BROADCAST else (self.names[msg.dst] if msg.dst >= 0 else "gateway"),
+            port=msg.port, reason=reason, sent_t=round(msg.sent_t, 6), at=round(self.t, 6),
+        )  # fmt: skip
+        return msg.mid
+
+    def _resolve(self, msg: _Msg, k: int, at: int) -> tuple[str, int, int] | None:
+        """Hop k with GATEWAY replaced by the serving station; None if that vehicle is not associated."""
+        kind, tx, rx = msg.hops[k]
+        n = self.n_vehicles
+        if kind == "route":  # via the destination's serving station (infrastructure vehicle -> vehicle)
+            srv = int(self.serving[rx])
+            if srv < 0:
+                return None
+            msg.hops[k + 1 : k + 1] = [("air", n + srv, rx)]
+            return ("wire", at, n + srv) if at != n + srv else ("wire", at, at)
+        if tx == GATEWAY:
+            tx = at
+        if rx == GATEWAY:
+            veh = tx if kind == "air" else msg.dst
+            srv = int(self.serving[veh])
+            if srv < 0:
+                return None
+            rx = n + srv
+        return kind, tx, rx
+
+    def _hop(self, msg: _Msg, k: int, at: int) -> None:
+        """Start hop k of msg at node ``at`` (now)."""
+        if k == len(msg.hops):
+            self._arrive(msg, at, self.t)
+            return
+        hop = self._resolve(msg, k, at)
+        if hop is None:
+            self._lose(msg, "not_associated")
+            return
+        kind, tx, rx = hop
+        if kind == "wire":
+            if tx == rx:
+                self._hop(msg, k + 1, rx)
+            else:
+                self._at(self.t + self.p.backhaul_latency_s, self._hop, msg, k + 1, rx)
+            return
+        n = self.n_vehicles
+        if rx == BROADCAST:
+            receivers = np.array(
+                [r for r in range(self.n_nodes) if r != tx and (self.p.adhoc or (r < n) != (tx < n))]
+            )
+        else:
+            receivers = np.array([rx])
+        if len(receivers) == 0:
+            return
+        snr, dist = self._air(tx, receivers)
+        if k == 0 or math.isnan(msg.first_dist_m):
+            msg.first_dist_m = float(dist[0]) if rx != BROADCAST else math.nan
+        length = LENGTH_BUCKET * max(1, math.ceil(msg.size / LENGTH_BUCKET))
+        table = per_table(self.mode, length)
+        idx, rate, per = table.lookup(snr)
+        rate = np.where(idx >= 0, rate, float(rates_mbit_s(self.mode).min()))
+        broadcast = rx == BROADCAST
+        if broadcast:  # sent once at the lowest (basic) rate
+            low = int(np.argmin(table.rates))
+            rate = np.full(len(snr), float(table.rates[low]))
+            per = table.per[table.index(snr), low]
+        key = ("cell", tx - n) if tx >= n else (("cell", int(self.serving[tx])) if rx >= n else ("node", tx))
+        if self._pending.get(key, 0) >= self.p.queue_limit:
+            self._lose(msg, "queue_full")
+            return
+        start = max(self.t, self._busy.get(key, -math.inf))
+        if broadcast:
+            ok, busy = self._draw_broadcast(per, length, float(rate[0]))
+            delay = np.full(len(per), busy)
+        else:
+            good, d0, a0 = self._draw_unicast(float(per[0]), length, float(rate[0]))
+            ok, delay, busy = [good], [d0], d0
+            msg.attempts += a0
+            if msg.dst >= 0:
+                self._counter(msg.src, msg.dst)[3] += a0
+        self._busy[key] = start + busy
+        self._pending[key] = self._pending.get(key, 0) + 1
+        self._at(start + busy, self._release, key)
+        if broadcast:
+            for r, good, dly, d in zip(receivers, ok, delay, dist, strict=True):
+                if good:
+                    self._at(start + float(dly), self._arrive_broadcast, msg, int(r), float(d))
+                else:
+                    self.log.append((msg.mid, msg.src, int(r), msg.port, msg.size, msg.sent_t, math.nan, 1,
+                                     "per", float(d)))  # fmt: skip
+            return
+        if ok[0]:
+            self._at(start + float(delay[0]), self._hop, msg, k + 1, rx)
+        else:
+            self._at(start + float(delay[0]), self._lose, msg, "retries_exhausted")
+
+    def _draw_unicast(self, per: float, length: int, rate: float) -> tuple[bool, float, int]:
+        """DCF with retries, as :func:`skyemu.net.mac.simulate_delivery`: (delivered, delay s, attempts)."""
+        limit = self.p.retry_limit
+        ok_t, fail_t = _costs(self.mode, length, rate, False)
+        cw1, slot = _cw(self.mode, limit)
+        u = self.rng.random(limit)
+        if self.p.backoff == "random":
+            bo = self.rng.integers(0, cw1) * slot
+        else:
+            bo = (cw1 - 1) / 2.0 * slot
+        spent = 0.0
+        for k in range(limit):
+            if u[k] >= per:
+                return True, spent + float(bo[k]) + ok_t, k + 1
+            spent += float(bo[k]) + fail_t
+        return False, spent, limit
+
+    def _draw_broadcast(self, per: np.ndarray, length: int, rate: float) -> tuple[np.ndarray, float]:
+        """One transmission (one backoff), a loss draw per receiver: (delivered (K,), delay s)."""
+        ok_t, _ = _costs(self.mode, length, rate, True)
+        cw1, slot = _cw(self.mode, 1)
+        bo = (
+            float(self.rng.integers(0, cw1[0])) * slot
+            if self.p.backoff == "random"
+            else (cw1[0] - 1) / 2 * slot
+        )
+        return self.rng.random(len(per)) >= per, bo + ok_t
+
+    def _release(self, key: tuple[str, int]) -> None:
+        self._pending[key] -= 1
+
+    def _arrive(self, msg: _Msg, at: int, t: float) -> None:
+        self.delivered[msg.src] += 1
+        self.received[at] += 1
+        c = self._counter(msg.src, msg.dst)
+        c[1] += 1
+        c[4] += msg.size
+        self.latencies.append(t - msg.sent_t)
+        self.log.append((msg.mid, msg.src, msg.dst, msg.port, msg.size, msg.sent_t, t, msg.attempts, "",
+                         msg.first_dist_m))  # fmt: skip
+        dg = Datagram(msg.src, msg.dst, msg.port, msg.payload, msg.size, msg.sent_t, t, msg.mid, msg.attempts)
+        self._dispatch(at, dg)
+
+    def _arrive_broadcast(self, msg: _Msg, r: int, dist: float) -> None:
+        self.received[r] += 1
+        self.log.append((msg.mid, msg.src, r, msg.port, msg.size, msg.sent_t, self.t, 1, "", dist))
+        dg = Datagram(msg.src, BROADCAST, msg.port, msg.payload, msg.size, msg.sent_t, self.t, msg.mid, 1)
+        self._dispatch(r, dg)
+
+    def _dispatch(self, node: int, dg: Datagram) -> None:
+        for port, cb in self._handlers.get(node, ()):
+            if port is None or port == dg.port:
+                cb(dg)
+
+    # ------------------------------------------------------------------------------------ results
+    LOG_COLUMNS = ("msg", "src", "dst", "port", "size_bytes", "sent_t", "recv_t", "attempts", "lost_reason",
+                   "distance_m")  # fmt: skip
+
+    def message_log(self) -> dict[str, list]:
+        """Columns of the message log: one row per unicast message (per receiver for broadcasts)."""
+        cols = list(zip(*self.log, strict=True)) if self.log else [[] for _ in self.LOG_COLUMNS]
+        out = {k: list(v) for k, v in zip(self.LOG_COLUMNS, cols, strict=True)}
+        names = self.names
+        out["src"] = [names[i] for i in out["src"]]
+        out["dst"] = [names[i] if i >= 0 else "*" for i in out["dst"]]
+        return out
+
+    def stats(self) -> dict[str, Any]:
+        """Summary: PDR per node and overall, latency percentiles (ms), handovers, time out of coverage."""
+        n = self.n_vehicles
+        lat = np.asarray(self.latencies) * 1e3
+        sent_u = int(sum(c[0] for c in self.link_counters.values()))
+        deliv_u = int(sum(c[1] for c in self.link_counters.values()))
+        per_node = {}
+        for i, name in enumerate(self.names):
+            s = int(self.sent[i])
+            if s == 0 and self.received[i] == 0 and i >= n:
+                continue
+            entry: dict[str, Any] = {
+                "sent": s,
+                "delivered": int(self.delivered[i]),
+                "lost": int(self.lost[i]),
+                "received": int(self.received[i]),
+                "pdr": round(float(self.delivered[i]) / s, 4) if s else None,
+            }
+            if i < n:
+                entry["handovers"] = int(self.handovers[i])
+                entry["time_out_of_coverage_s"] = round(float(self.time_out_s[i]), 3)
+            per_node[name] = entry
+        pct = {f"p{q}": round(float(np.percentile(lat, q)), 4) if lat.size else None for q in (50, 95, 99)}
+        return {
+            "messages_sent": sent_u,
+            "messages_delivered": deliv_u,
+            "pdr": round(deliv_u / sent_u, 4) if sent_u else None,
+            "latency_ms": pct | {"mean": round(float(lat.mean()), 4) if lat.size else None},
+            "handovers": int(self.handovers.sum()),
+            "time_out_of_coverage_s": round(float(self.time_out_s.sum()), 3),
+            "coverage_radius_m": {
+                self.names[n + j]: (round(float(r), 2) if math.isfinite(r) else None)
+                for j, r in enumerate(self.coverage_radius_m)
+            },
+            "nodes": per_node,
+        }
+
+    def link_rows(self) -> dict[str, list]:
+        """Per-link counters (end-to-end src -> dst): sent, delivered, lost, MAC attempts, bytes delivered."""
+        keys = sorted(self.link_counters)
+        c = [self.link_counters[k] for k in keys]
+        return {
+            "src": [self.names[s] for s, _ in keys],
+            "dst": [self.names[d] for _, d in keys],
+            "sent": [x[0] for x in c],
+            "delivered": [x[1] for x in c],
+            "lost": [x[2] for x in c],
+            "attempts": [x[3] for x in c],
+            "bytes_delivered": [x[4] for x in c],
+        }

@@ -1,0 +1,48 @@
+"""The third scenario (paper §4.3, flight side): two delivery drones in a city with 18 pickup and 18 customer
+pads, a base station, benches, a parked car — the whole 300 s run, its files and plots."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+from tests.conftest import SCENARIOS
+
+from skyemu import load
+from skyemu.analysis.plots import plot_run
+from skyemu.behaviors.logistics.extension import CSV_COLUMNS
+from skyemu.sim import Simulation
+
+
+def test_third_scenario_runs_delivers_and_plots(tmp_path):
+    scn = load(SCENARIOS / "third.json")
+    pads = scn.world.pads
+    assert sum(p.kind == "pickup" for p in pads) == 18 and sum(p.kind == "customer" for p in pads) == 18
+    assert scn.world.baseStations and any(o.kind == "bench" for o in scn.world.objects)
+    assert any(o.kind == "car" for o in scn.world.objects)
+    run = tmp_path / "run"
+    sim = Simulation(scn, out_dir=run)
+    s = sim.run()
+    lg = s["logistics"]
+    assert s["completed"] and s["collisions"] == 0 and s["battery_cutoffs"] == 0
+    assert lg["missions_completed"] >= 2 and lg["missions_generated"] >= 3  # missions keep coming
+    assert {m["vehicle"] for m in lg["missions"] if m["status"] == "Completed"} == {"DRO001A", "DRO002B"}
+    assert lg["delivery_time_s"]["mean"] > 0 and lg["energy_per_delivered_kg_wh"] > 0
+    assert len(lg["drones_flying_per_minute"]) == 5
+    assert set(lg["task_execution_time_s"]) >= {"TakeOff", "MoveToCheckPoint", "Land", "PickUpPackage"}
+    with open(run / "missions.csv", newline="") as f:
+        rows = list(csv.reader(f))
+    assert tuple(rows[0]) == CSV_COLUMNS and len(rows) - 1 == 2 * 300
+    summary = json.loads((run / "summary.json").read_text())
+    assert summary["logistics"]["missions_completed"] == lg["missions_completed"]
+    files = plot_run(run)
+    names = {p.name for p in files}
+    assert {
+        "altitude.png",
+        "trajectories_3d.png",
+        "battery_per_task.png",
+        "battery_missions.png",
+        "mission_timeline.png",
+    } <= names
+    for p in files:
+        assert p.stat().st_size > 10_000, p
