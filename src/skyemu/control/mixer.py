@@ -22,8 +22,12 @@ def mix(P: np.ndarray, i: int, thrust: float, tx: float, ty: float, tz: float, o
     a4 = 4.0 * P[i, ARM_A]
     k4 = 4.0 * P[i, KM] / P[i, KF]
     # roll/pitch and yaw parts per rotor (scalars: no allocation on the hot path)
-    r0, r1, r2, r3 = ((SX[k] * tx + SY[k] * ty) / a4 for k in range(4))
-    y0, y1, y2, y3 = (SIGMA[k] * tz / k4 for k in range(4))
+    r0 = (SX[0] * tx + SY[0] * ty) / a4
+    r1 = (SX[1] * tx + SY[1] * ty) / a4
+    r2 = (SX[2] * tx + SY[2] * ty) / a4
+    r3 = (SX[3] * tx + SY[3] * ty) / a4
+    yaw = tz / k4
+    y0, y1, y2, y3 = SIGMA[0] * yaw, SIGMA[1] * yaw, SIGMA[2] * yaw, SIGMA[3] * yaw
     hi = max(r0, r1, r2, r3)
     lo = min(r0, r1, r2, r3)
     if hi - lo > tmax:  # even roll/pitch cannot be met: scale them
