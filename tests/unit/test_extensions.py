@@ -47,3 +47,23 @@ def test_extension_stage_columns_and_summary(tmp_path):
     assert t["counter_ticks"][-1] >= 29
     other = Simulation(make_scenario(duration=1), record=False)
     assert other.extensions == []
+
+
+@register_extension
+def _failing_factory(sim):
+    if sim.scenario.name == "ext-fail":
+        from skyemu.sim.errors import SetupError
+
+        raise SetupError("port in use; pass --port")
+    return None
+
+
+def test_failed_setup_leaves_no_half_made_run_folder(tmp_path):
+    import pytest
+
+    from skyemu.sim.errors import SetupError
+
+    out = tmp_path / "run"
+    with pytest.raises(SetupError):
+        Simulation(make_scenario(name="ext-fail", duration=1), out_dir=out)
+    assert not out.exists()

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+import shutil
 from pathlib import Path
 from typing import Any
 
@@ -52,6 +53,7 @@ class Recorder:
         flush_interval: float,
     ) -> None:
         self.dir = Path(out_dir)
+        self.created_dir = not self.dir.exists()
         self.dir.mkdir(parents=True, exist_ok=True)
         (self.dir / "scenario.resolved.json").write_text(json.dumps(resolved, indent=2))
         self.state = state
@@ -154,6 +156,17 @@ class Recorder:
         self.n_events += 1
 
     # ----------------------------------------------------------------------------------------- close
+    def abort(self) -> None:
+        """The run never started (set-up failed): close files and remove the folder if this made it."""
+        if self.closed:
+            return
+        self.closed = True
+        if self._writer is not None:
+            self._writer.close()
+        self._events.close()
+        if self.created_dir:
+            shutil.rmtree(self.dir, ignore_errors=True)
+
     def close(self, summary: dict[str, Any]) -> None:
         """Flush, write ``summary.json`` and close every file (idempotent)."""
         if self.closed:

@@ -8,6 +8,7 @@ stage added with :meth:`Simulation.add_stage` (sensors, network, viewer) at its 
 
 from __future__ import annotations
 
+import contextlib
 import datetime as dt_
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -105,6 +106,18 @@ class Simulation:
         self.interrupted = False
         self.pacer = Pacer(1.0 / ph.behaviorRate, speed) if realtime else None
         self.recorder: Recorder | None = None
+        self.extensions: list[Extension] = []
+        try:
+            self._setup(scn, out_dir, record)
+        except BaseException:
+            self._abort_setup()
+            raise
+        self.emit("run_start", scenario=scn.name, seed=scn.seed, vehicles=self.model.names)
+
+    # ----------------------------------------------------------------------------------------- set-up
+    def _setup(self, scn: Scenario, out_dir: str | Path | None, record: bool) -> None:
+        """Run folder, behaviours, stages and extensions (undone by :meth:`_abort_setup` on failure)."""
+        ph = scn.physics
         if record:
             self.run_dir = Path(out_dir) if out_dir else _default_dir(scn)
             self.recorder = Recorder(
@@ -128,7 +141,6 @@ class Simulation:
         ]
         if self.recorder is not None:
             self.stages.append(Stage("telemetry", self._every(ph.telemetryRate), self._stage_telemetry))
-        self.extensions: list[Extension] = []
         for factory in factories():
             ext = factory(self)
             if ext is not None:
@@ -137,9 +149,15 @@ class Simulation:
             b.start()
         for ext in self.extensions:
             ext.start()
-        self.emit("run_start", scenario=scn.name, seed=scn.seed, vehicles=self.model.names)
 
-    # ----------------------------------------------------------------------------------------- set-up
+    def _abort_setup(self) -> None:
+        """Undo a failed set-up: close the extensions made so far, remove the run folder this run made."""
+        for ext in reversed(self.extensions):
+            with contextlib.suppress(Exception):
+                ext.close()
+        if self.recorder is not None:
+            self.recorder.abort()
+
     def _every(self, rate_hz: float) -> int:
         return max(1, round(1.0 / (rate_hz * self.dt)))
 
