@@ -1,8 +1,11 @@
 """Emulation benchmarks (root): bring-up / teardown of 100 nodes, RTT added by the medium over a direct
-veth baseline, TCP goodput through the medium (iperf3, if installed).
+veth baseline, TCP goodput through the medium (iperf3, if installed), and ``max_realtime_drones``: the largest
+fleet whose paced run (``EmuBackend``, every drone sending a 10 Hz status report to the base station through
+the medium) keeps p99 tick lateness under one tick (``--drones 50,100,150``).
 
 Prints only a JSON list on stdout: objects with ``name``, ``n`` and the relevant keys among ``up_s``,
-``down_s``, ``rtt_added_ms_p50``, ``rtt_added_ms_p99``, ``goodput_mbit_s`` (plus the raw values used).
+``down_s``, ``rtt_added_ms_p50``, ``rtt_added_ms_p99``, ``goodput_mbit_s``, ``max_realtime_drones`` (plus the
+raw values used).
 Everything is created under one run (names carry the run id) and removed at the end.
 
     sudo PYTHONPATH=src .venv/bin/python benchmarks/emulation.py [--nodes 100] [--pings 1000]
@@ -118,6 +121,75 @@ def iperf3_goodput(server: Node, client: Node, seconds: float) -> float:
     return float(json.loads(out)["end"]["sum_received"]["bits_per_second"]) / 1e6
 
 
+def realtime_fleet(n: int, seconds: float) -> dict[str, Any]:
+    """Paced run of ``n`` drones (resting on pads, the channel recomputed at 20 Hz) each sending its status
+    (a JSON report) to one base station 10 times a second over UDP through the medium."""
+    from skyemu.net.emu.backend import EmuBackend
+    from skyemu.scenario import from_dict
+    from skyemu.sim import Simulation
+
+    cols = 20
+    pads = [{"name": f"p{i}", "kind": "hub", "pos": [-57 + 6 * (i % cols), -57 + 6 * (i // cols), 0]}
+            for i in range(n)]  # fmt: skip
+    drone = {
+        "prefabName": "prefabDrone1CameraLidar", "group": "A", "type": "Drone",
+        "playerFeatures": {"unladenWeight": 14, "approxMaxFlightTime": 20, "maxBatteryCapacity": 3000,
+                           "batteryVoltage": 11.1, "maxAltitude": 80, "maxThrust": 294,
+                           "maxSpeedManufacturer": 30, "maximumTiltAngle": 15, "propellerMaxRPM": 7000},
+        "algorithmScripts": ["DronePIDControlled"],
+    }  # fmt: skip
+    scn, _ = from_dict({
+        "name": f"rt{n}", "duration": seconds + 1, "players": [drone],
+        "world": {"size": [400, 400], "origin": [-200, -200], "pads": pads,
+                  "baseStations": [{"name": "bs1", "pos": [0, 0, 0], "mastHeight": 10}]},
+        "spawn": [{"group": "A", "pads": [p["name"] for p in pads]}],
+        "network": {"mode": "emu"},
+    })  # fmt: skip
+    sim = Simulation(scn, record=False, options={"network": "off"})
+    b = EmuBackend(sim, scn.network)
+    try:
+        b.install_stages()
+        tr = b.transport
+        got = [0]
+        tr.on_receive("bs1", lambda _dg: got.__setitem__(0, got[0] + 1), port=5005)
+        for i in range(n):
+            tr.call_every(0.1, lambda i=i: tr.send(i, "bs1", {
+                "playerName": b.names[i], "t": round(tr.now(), 3),
+                "positionOrientation": dict(zip(("longitude", "latitude", "altitude"),
+                                                sim.state.pos_w[i].round(3).tolist(), strict=True)),
+                "batteryLevel": round(float(sim.state.soc[i]) * 100, 2), "currentState": "idle",
+            }, port=5005), first_in_s=0.5 + 1e-3 * i)  # fmt: skip
+        sim.step(round(2.0 / sim.dt))  # warm-up: first reports, ARP of every drone, caches
+        sim.pacer.lateness.clear()
+        sim.step(round(seconds / sim.dt))
+        st = sim.pacer.stats()
+        sent = tr.stats()["sent"]
+    finally:
+        b.close()
+        sim.close()
+    period_ms = sim.pacer.period * 1e3
+    return {"n": n, "late_ms_p50": round(st["late_ms_p50"], 3), "late_ms_p99": round(st["late_ms_p99"], 3),
+            "late_ms_max": round(st["late_ms_max"], 3), "missed": st["missed"], "ticks": st["ticks"],
+            "tick_ms": period_ms, "reports_sent": sent, "reports_received": got[0],
+            "realtime": st["late_ms_p99"] < period_ms}  # fmt: skip
+
+
+def bench_realtime(sizes: list[int], seconds: float) -> list[dict[str, Any]]:
+    """``max_realtime_drones`` over ``sizes`` (ascending; stops at the first size that misses)."""
+    rows = []
+    best = 0
+    for n in sizes:
+        r = realtime_fleet(n, seconds)
+        rows.append({"name": f"realtime_status_{n}_drones", **r})
+        if not r["realtime"]:
+            break
+        best = n
+        time.sleep(0.5)
+    rows.append({"name": "max_realtime_drones", "n": best, "max_realtime_drones": best,
+                 "tested": [r["n"] for r in rows], "seconds": seconds})  # fmt: skip
+    return rows
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--nodes", type=int, default=100)
@@ -125,8 +197,16 @@ def main() -> None:
     ap.add_argument("--pings", type=int, default=1000)
     ap.add_argument("--interval", type=float, default=0.005)
     ap.add_argument("--iperf-seconds", type=float, default=5.0)
+    ap.add_argument("--drones", default="50,100,120,140", help="fleet sizes for max_realtime_drones")
+    ap.add_argument("--realtime-seconds", type=float, default=10.0)
+    ap.add_argument("--only-realtime", action="store_true")
     args = ap.parse_args()
     results: list[dict[str, Any]] = []
+    if args.only_realtime:
+        results += bench_realtime([int(x) for x in args.drones.split(",")], args.realtime_seconds)
+        json.dump(results, sys.stdout, indent=1)
+        sys.stdout.write("\n")
+        return
     with Run.create(tempfile.mkdtemp(prefix="skyemu-bench-")) as run:
         results.append(bench_bringup(run, args.nodes, args.repeats))
         have_ping = shutil.which("ping") is not None
@@ -176,6 +256,7 @@ def main() -> None:
         fleet.down()
         for nd in (base_a, base_b):
             remove_netns(nd.netns)
+    results += bench_realtime([int(x) for x in args.drones.split(",")], args.realtime_seconds)
     if not have_ping:
         print("ping not installed: RTT benchmarks skipped", file=sys.stderr)
     if not have_iperf:

@@ -14,9 +14,14 @@ What lives here (root on Linux only; see ``DESIGN.md`` § Network, Emulated mode
 * :mod:`.mac` — 802.11-style airtime, retries and backoff (pure functions).
 * :mod:`.medium` — the frame-by-frame medium that owns every TAP fd (thread or forked process).
 * :mod:`.pcap` — a minimal libpcap writer.
+* :mod:`.udp` — ``UdpTransport``: the application transport over real UDP sockets held inside the nodes.
+* :mod:`.backend` — ``EmuBackend``: everything an emulated run needs (root check, run, fleet, medium driven
+  by the channel, transport, scenario apps, real-time pacing, cleanup); the network extension's hook.
+* :mod:`.checks` — scenario rules of ``network.emulation``.
 
 This subpackage imports only the standard library, NumPy, pyroute2 and (optionally) ``skyemu.net.channel``;
-it never imports ``skyemu.sim``, ``skyemu.viewer`` or ``skyemu.cli``.
+it never imports ``skyemu.sim``, ``skyemu.viewer`` or ``skyemu.cli`` — except :mod:`.backend`, which sits at
+the run layer and imports ``skyemu.sim.errors`` / ``skyemu.sim.clock`` lazily (not imported by this package).
 """
 
 from __future__ import annotations

@@ -1,8 +1,9 @@
 """The ``network`` run extension (simulated mode): wires :class:`SimNetwork` and the applications into a run.
 
 Active when ``sim.options["network"]`` (``skyemu run --network``) or else the scenario's ``network.mode`` is
-``sim``; ``off`` (or no ``network`` section) disables it; ``emu`` raises :class:`SetupError` until the
-emulated mode is wired to runs.
+``sim`` or ``emu``; ``off`` (or no ``network`` section) disables it. In ``emu`` mode the same channel and
+association drive :class:`skyemu.net.emu.backend.EmuBackend` (namespaces, TAPs, the userspace medium) and
+the applications use its real-UDP transport.
 
 Each physics step it runs the network's due events; every ``1 / tickRate`` s it feeds vehicle positions to
 the link table and association. It sets ``sim.network`` (this object) and ``sim.mission_link`` (missions over
@@ -18,7 +19,6 @@ columns ``rssi_dbm`` and ``serving_bs``; summary section ``network``.
 from __future__ import annotations
 
 import csv
-import importlib.util
 import math
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -73,9 +73,10 @@ class NetworkExtension(Extension):
 
     name = "network"
 
-    def __init__(self, sim: Simulation, cfg: Network) -> None:
+    def __init__(self, sim: Simulation, cfg: Network, mode: str = "sim") -> None:
         super().__init__(sim)
         self.cfg = cfg
+        self.mode = mode
         model = sim.model
         n = model.n
         self.vehicle_names = model.names
@@ -109,15 +110,28 @@ class NetworkExtension(Extension):
             self.vehicle_names, self.station_names, self.station_pos, vradio, sradio, prop.to_config(), grid,
             params, seed, emit=self._emit,
         )  # fmt: skip
+        # The channel, association and outputs always come from SimNetwork; in emulated mode the applications'
+        # datagrams travel as real UDP packets through the namespaces and the userspace medium instead.
+        self.emu = None
+        transport: Any = self.net
+        if mode == "emu":
+            from skyemu.net.emu.backend import EmuBackend
+
+            net = self.net
+            self.emu = EmuBackend(
+                sim, cfg, [*self.vehicle_names, *self.station_names],
+                gateway=lambda i: n + int(net.serving[i]) if net.serving[i] >= 0 else None,
+            )  # fmt: skip
+            transport = self.emu.transport
         self.coverage = CoverageMonitor(n)
         centre = None
         if stations:
             centre = n + (self.station_names.index(cfg.centre) if cfg.centre else 0)
         self.centre = centre
         self._last_status: dict[int, dict[str, Any]] = {}
-        self.status = StatusReporter(self.net, list(range(n)), centre, self._status, cfg.statusInterval)
+        self.status = StatusReporter(transport, list(range(n)), centre, self._status, cfg.statusInterval)
         self.mission_link = NetworkMissionLink(
-            self.net, centre, list(range(model.n_drones)),
+            transport, centre, list(range(model.n_drones)),
             ack_timeout=cfg.missions.ackTimeout, max_attempts=cfg.missions.maxAttempts, emit=self._emit,
             on_mission_arrived=self.status.report_now,
         )  # fmt: skip
@@ -137,6 +151,8 @@ class NetworkExtension(Extension):
         self._rssi_files: dict[int, Any] = {}
         self.run_dir: Path | None = Path(sim.run_dir) if sim.run_dir is not None else None
         sim.add_stage("network", self._step, None, after="battery")
+        if self.emu is not None:
+            self.emu.install_stages(after="network")
 
     # ------------------------------------------------------------------------------------ wiring
     def _emit(self, kind: str, **fields: Any) -> None:
@@ -287,14 +303,24 @@ class NetworkExtension(Extension):
         return {"rssi_dbm": self.net.rssi_dbm.copy(), "serving_bs": self.net.serving.astype(np.float64)}
 
     def summary(self) -> dict[str, Any]:
-        out = self.net.stats()
-        out["mode"] = "sim"
+        if self.emu is not None:  # messages went through the medium: its counters are the truth
+            out = {"channel": self.net.stats(), **self.emu.summary()}
+        else:
+            out = self.net.stats()
+        out["mode"] = self.mode
         out["ticks"] = self.ticks
         out["status_reports"] = {"sent": self.status.sent, "received": self.status.received_count}
         out["missions"] = self.mission_link.summary()
         return out
 
     def close(self) -> None:
+        try:
+            self._close_outputs()
+        finally:
+            if self.emu is not None:
+                self.emu.close()
+
+    def _close_outputs(self) -> None:
         self.net.advance(self.sim.t)
         if self.run_dir is None:
             return
@@ -336,14 +362,7 @@ def _factory(sim: Simulation) -> Extension | None:
     mode = network_mode(sim)
     if mode == "off":
         return None
-    if mode == "emu":
-        if importlib.util.find_spec("skyemu.net.emu.extension") is not None:
-            return None  # the emulated mode's own extension takes the run
-        raise SetupError(
-            "network mode 'emu' is not available yet: the emulation layer skyemu.net.emu exists (namespaces, "
-            "TAPs, a userspace medium) but is not wired to runs; use --network sim (or network.mode 'sim')"
-        )
-    if mode != "sim":
+    if mode not in ("sim", "emu"):
         raise SetupError(f"unknown network mode {mode!r}; use off, sim or emu")
     cfg = getattr(sim.scenario, "network", None) or Network()
-    return NetworkExtension(sim, cfg)
+    return NetworkExtension(sim, cfg, mode)

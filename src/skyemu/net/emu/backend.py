@@ -1,0 +1,432 @@
+"""``EmuBackend``: everything one emulated run needs, behind four calls (the network extension's hook).
+
+Integration (one place, in the network extension, when the mode is ``emu``)::
+
+    from skyemu.net.emu.backend import EmuBackend
+
+    emu = EmuBackend(sim, cfg)                  # cfg: the scenario's Network section; SetupError if not root
+    apps_transport = emu.transport              # a Transport: run the status / mission apps on it
+    emu.update_links(sim.state.all_pos_w())     # every network tick: channel -> medium link table
+    emu.poll()                                  # every physics step: receive datagrams, run timers
+    emu.close()                                 # in Extension.close(): removes everything (idempotent)
+
+(or ``emu.install_stages()`` adds those two stages itself). ``push(per, rate_mbit_s, reachable, cca)``
+takes an explicit ``(K, K)`` table instead of positions, ``push_channel(lt)`` an all-pairs channel
+:class:`~skyemu.net.channel.LinkTable`. ``gateway=`` gives the serving base station of a vehicle (the
+extension's association); without it the backend associates itself (best RSSI, hysteresis, dwell: the
+scenario's ``association`` keys).
+
+What the constructor does, in order (on any failure it removes what it made and raises):
+
+1. root on Linux, ``/dev/net/tun`` and pyroute2, else :class:`~skyemu.sim.errors.SetupError` (nothing made);
+2. :meth:`Run.create` in the run folder (``manifest.json``; index entry in ``/run/skyemu``); node name →
+   IP / MAC / namespace recorded in the manifest under ``nodes``;
+3. a namespace with a ``wlan0`` TAP per vehicle and base station (``se-<runid>-<name>``), cgroup limits
+   from ``emulation.groups``, optional uplink from the centre station (``emulation.uplink``);
+4. the link table from the channel at the current positions, then the medium in a forked process
+   (``medium.pcap`` in the run folder with ``emulation.pcap``);
+5. the :class:`~skyemu.net.emu.udp.UdpTransport`;
+6. ``emulation.apps`` started in their nodes (output in ``apps/<node>-<k>.log``, recorded in the manifest);
+7. real-time pacing: ``sim.pacer`` is set if the run was not paced.
+
+The link table: node order = ``names`` (vehicles, then base stations). Entry ``[src, dst]``: the channel's
+PER and best-goodput rate of ``src → dst`` for a 1500-byte frame, ``reachable`` = a rate exists (and, with
+``adhoc`` off, not vehicle ↔ vehicle), ``cca`` = received power at ``dst`` ≥ its CCA threshold. Base
+station ↔ base station unicast is the wired backhaul: PER 0, 1000 Mbit/s, delay ``mac.backhaulLatency``.
+"""
+
+from __future__ import annotations
+
+import atexit
+import contextlib
+import csv
+import ipaddress
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import weakref
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from skyemu.net.emu.links import LinkTable
+from skyemu.net.emu.mac import MacTiming
+from skyemu.net.emu.manifest import INDEX_DIR, Run
+from skyemu.net.emu.medium import Medium, MediumConfig, MediumHandle
+from skyemu.net.emu.nodes import Fleet, NodeSpec
+from skyemu.net.emu.udp import UdpTransport
+
+if TYPE_CHECKING:
+    from skyemu.net.channel import LinkTable as ChannelLinks
+    from skyemu.net.config import Network
+    from skyemu.sim.simulation import Simulation
+
+NOT_ROOT = (
+    "emulated network mode needs root on Linux (network namespaces and TAP devices): run as root, "
+    "or use --network sim"
+)
+BACKHAUL_RATE_MBIT_S = 1000.0
+MEDIUM_SEED_KEY = 6  #: spawn key of the medium's random stream
+
+
+def preflight() -> None:
+    """Raise :class:`SetupError` if this process cannot build an emulated network (nothing is created)."""
+    from skyemu.sim.errors import SetupError
+
+    if not sys.platform.startswith("linux") or os.geteuid() != 0:
+        raise SetupError(NOT_ROOT)
+    if not os.path.exists("/proc/self/ns/net"):
+        raise SetupError(
+            "this kernel has no network namespaces; the emulated mode needs them (use --network sim)"
+        )
+    if not os.path.exists("/dev/net/tun"):
+        raise SetupError("no /dev/net/tun (TUN/TAP): load the tun module or use --network sim")
+    try:
+        import pyroute2  # noqa: F401
+    except ImportError:
+        raise SetupError(
+            "the emulated mode needs pyroute2: pip install pyroute2 (or use --network sim)"
+        ) from None
+
+
+class EmuBackend:
+    """The emulated network of one run (see module docstring).
+
+    Args:
+        sim: the simulation (its model, state, seed, run folder, clock).
+        cfg: the scenario's ``network`` section (default: all defaults).
+        names: node names (default: the vehicles in state order, then the base stations).
+        is_base_station: ``is_base_station(i)`` (default: ``i >= number of vehicles``); base stations must
+            come after vehicles.
+        gateway: ``gateway(i) -> node index of i's serving station | None`` (default: own association).
+        medium_mode: ``"process"`` (default) or ``"thread"``.
+        index_dir: where live runs are indexed.
+    """
+
+    def __init__(
+        self,
+        sim: Simulation,
+        cfg: Network | None = None,
+        names: Sequence[str] | None = None,
+        is_base_station: Callable[[int], bool] | None = None,
+        gateway: Callable[[int], int | None] | None = None,
+        *,
+        medium_mode: str = "process",
+        index_dir: Path = INDEX_DIR,
+    ) -> None:
+        preflight()
+        from skyemu.net.config import Network
+
+        self.sim = sim
+        self.cfg = cfg = cfg or getattr(sim.scenario, "network", None) or Network()
+        model = sim.model
+        self.n_vehicles = nv = len(model.names)
+        self.stations = list(model.base_stations)
+        self.names = list(names) if names is not None else [*model.names, *(b.name for b in self.stations)]
+        k = len(self.names)
+        if k != nv + len(self.stations):
+            raise ValueError(f"names must cover {nv} vehicles and {len(self.stations)} stations, got {k}")
+        is_bs = is_base_station or (lambda i: i >= nv)
+        self.is_bs = np.array([bool(is_bs(i)) for i in range(k)])
+        if self.is_bs[:nv].any() or not self.is_bs[nv:].all():
+            raise ValueError("base stations must come after vehicles in names")
+        self.closed = False
+        self.run: Run | None = None
+        self.fleet: Fleet | None = None
+        self.medium: MediumHandle | None = None
+        self.transport: UdpTransport | None = None
+        self.apps: list[dict[str, Any]] = []
+        self._app_logs: list[Any] = []
+        self._tmp_dir: str | None = None
+        self._external_gateway = gateway
+        self.ticks = 0
+        self._t_last: float | None = None
+        self._setup_channel()
+        self.serving = np.full(nv, -1, dtype=np.int64)  #: own association (station index, -1 none)
+        try:
+            self._build(medium_mode, index_dir)
+        except BaseException:
+            self.close()
+            raise
+        atexit.register(_close_ref, weakref.ref(self))
+
+    # ------------------------------------------------------------------------------------ set-up
+    def _setup_channel(self) -> None:
+        from dataclasses import replace
+
+        from skyemu.net.channel import Associator, BuildingGrid
+        from skyemu.net.config import radio_set
+
+        cfg, model = self.cfg, self.sim.model
+        radios = [cfg.vehicle_radio(model.player(i).group) for i in range(self.n_vehicles)]
+        radios += [cfg.station_radio(b.name) for b in self.stations]
+        self.radio = radio_set(radios)
+        prop = cfg.propagation.to_config()
+        if prop.model == "logNormalShadowing":  # no shadowing field in the emulated mode: its median
+            prop = replace(prop, model="logDistance")
+        self.prop = prop
+        self.grid = None
+        bl = model.buildings
+        if cfg.propagation.buildings and cfg.compat is None and bl:
+            center = np.array([[b.center[0], b.center[1], b.size[2] / 2] for b in bl], dtype=float)
+            half = np.array([[b.size[0] / 2, b.size[1] / 2, b.size[2] / 2] for b in bl], dtype=float)
+            self.grid = BuildingGrid(center, half, np.radians([b.yaw_deg for b in bl]), cell_size_m=1.0)
+        self.station_pos = np.array([b.antenna_pos() for b in self.stations], dtype=float).reshape(-1, 3)
+        a = cfg.association
+        self.associator = Associator(self.n_vehicles, a.threshold, a.hysteresis, a.minDwell)
+        self.centre = (
+            self.n_vehicles + [b.name for b in self.stations].index(cfg.centre)
+            if cfg.centre
+            else (self.n_vehicles if self.stations else None)
+        )
+
+    def _specs(self) -> list[NodeSpec]:
+        limits = self.cfg.emulation.groups
+        model = self.sim.model
+        specs = []
+        for i, name in enumerate(self.names):
+            key = model.player(i).group if i < self.n_vehicles else name
+            lim = limits.get(name) or limits.get(key)
+            specs.append(
+                NodeSpec(
+                    name,
+                    base_station=bool(self.is_bs[i]),
+                    cpu=lim.cpu if lim else None,
+                    memory_mb=lim.memoryMb if lim else None,
+                )
+            )
+        return specs
+
+    def _build(self, medium_mode: str, index_dir: Path) -> None:
+        from skyemu.sim.errors import SetupError
+
+        emu = self.cfg.emulation
+        if self.sim.run_dir is not None:
+            self.run_dir = Path(self.sim.run_dir)
+        else:
+            self._tmp_dir = tempfile.mkdtemp(prefix="skyemu-emu-")
+            self.run_dir = Path(self._tmp_dir)
+        self.run = Run.create(self.run_dir, index_dir=index_dir)
+        self.fleet = Fleet(self.run, self._specs(), subnet=emu.subnet)
+        try:
+            self.fleet.up()
+        except (OSError, RuntimeError) as e:
+            if any(s.cpu is not None or s.memory_mb is not None for s in self.fleet.specs):
+                raise SetupError(f"cannot create the emulated nodes with cgroup limits ({e}); "
+                                 "remove network.emulation.groups or enable cgroup v2") from e  # fmt: skip
+            raise
+        if emu.uplink and self.centre is not None:
+            self.fleet.add_uplink(self.centre, route_fleet=True, routes_in_nodes=True)
+        net = ipaddress.ip_network(emu.subnet)
+        m = self.run.manifest
+        with m._lock:
+            m.data["nodes"] = {
+                n.name: {"index": n.index, "ip": n.ip, "mac": n.mac, "netns": n.netns,
+                         "base_station": n.base_station}
+                for n in self.fleet.nodes
+            }  # fmt: skip
+            m.flush()
+        self.links = LinkTable(len(self.names), per=1.0, rate_mbit_s=6.0, reachable=False, cca=False)
+        self.update_links(self.sim.state.all_pos_w())
+        mac = self.cfg.mac
+        seed = np.random.SeedSequence(entropy=self.sim.scenario.seed, spawn_key=(MEDIUM_SEED_KEY,))
+        mcfg = MediumConfig(
+            timing=MacTiming(retry_limit=mac.retryLimit, backoff=mac.backoff),
+            queue_limit=mac.queueLimit,
+            seed=int(seed.generate_state(1)[0]),
+            pcap_path=str(self.run_dir / "medium.pcap") if emu.pcap else None,
+        )
+        self.medium = Medium(self.fleet.tap_fds, self.fleet.macs, self.links, mcfg).start(medium_mode, m)
+        self.transport = UdpTransport(
+            self.names,
+            self.n_vehicles,
+            [n.ip for n in self.fleet.nodes],
+            [n.netns for n in self.fleet.nodes],
+            str(net.broadcast_address),
+            lambda: self.sim.t,
+            self._external_gateway or self._gateway,
+            adhoc=self.cfg.adhoc,
+        )
+        for k, app in enumerate(emu.apps):
+            self.start_app(app.node, list(app.cmd), label=str(k))
+        if self.sim.pacer is None:
+            from skyemu.sim.clock import Pacer
+
+            self.sim.pacer = Pacer(1.0 / self.sim.scenario.physics.behaviorRate)
+
+    # ------------------------------------------------------------------------------------ link table
+    def _gateway(self, i: int) -> int | None:
+        if i >= self.n_vehicles:
+            return None
+        s = int(self.serving[i])
+        return None if s < 0 else self.n_vehicles + s
+
+    def node_positions(self, veh_pos: np.ndarray) -> np.ndarray:
+        """(K, 3) positions of every node: vehicles (given, (N, 3) m), then station antennas."""
+        return np.concatenate([np.asarray(veh_pos, dtype=float).reshape(-1, 3), self.station_pos], axis=0)
+
+    def channel_links(self, veh_pos: np.ndarray) -> ChannelLinks:
+        """All-pairs channel table over every node at vehicle positions ``veh_pos`` (N, 3) m."""
+        from skyemu.net.channel import compute_links
+
+        return compute_links(self.node_positions(veh_pos), None, self.radio, None, self.prop, self.grid)
+
+    def update_links(self, veh_pos: np.ndarray) -> None:
+        """Network tick: channel at the current positions → medium link table; own association step."""
+        lt = self.channel_links(veh_pos)
+        nv = self.n_vehicles
+        t = float(self.sim.t)
+        dt = 0.0 if self._t_last is None else t - self._t_last
+        self._t_last = t
+        if self.stations and nv:
+            self.serving, _ = self.associator.step(lt.rssi_dbm[:nv, nv:], dt)
+        self.push_channel(lt)
+        self.ticks += 1
+
+    def push_channel(self, lt: ChannelLinks) -> None:
+        """Convert an all-pairs channel table (``[rx, tx]`` over every node) into the medium's table."""
+        rate = lt.rate_mbit_s.T.copy()
+        per = np.clip(lt.per.T, 0.0, 1.0)
+        reach = rate > 0
+        cca = self.radio.cca_dbm[None, :] <= lt.rssi_dbm.T
+        self.push(per, rate, reach, cca)
+
+    def push(
+        self,
+        per: np.ndarray,
+        rate_mbit_s: np.ndarray,
+        reachable: np.ndarray,
+        cca: np.ndarray,
+        delay_s: np.ndarray | float | None = None,
+    ) -> None:
+        """Publish a ``(K, K)`` ``[src, dst]`` table to the medium (station ↔ station set to the wired
+        backhaul, vehicle ↔ vehicle unreachable without ``adhoc``, the diagonal cleared)."""
+        k = len(self.names)
+        per = np.array(per, dtype=float).reshape(k, k)
+        rate = np.array(rate_mbit_s, dtype=float).reshape(k, k)
+        reach = np.array(reachable, dtype=bool).reshape(k, k)
+        cca = np.array(cca, dtype=bool).reshape(k, k)
+        delay = (
+            np.zeros((k, k))
+            if delay_s is None
+            else np.broadcast_to(np.asarray(delay_s, float), (k, k)).copy()
+        )
+        bs = self.is_bs
+        wired = bs[:, None] & bs[None, :]
+        per[wired], rate[wired], reach[wired] = 0.0, BACKHAUL_RATE_MBIT_S, True
+        delay[wired] = self.cfg.mac.backhaulLatency
+        if not self.cfg.adhoc:
+            veh = ~bs
+            reach[veh[:, None] & veh[None, :]] = False
+        np.fill_diagonal(reach, False)
+        np.fill_diagonal(cca, False)
+        rate[rate <= 0] = 6.0  # unreachable links still take airtime at the lowest OFDM rate
+        self.links.update(per=per, rate_mbit_s=rate, delay_s=delay, reachable=reach, cca=cca)
+
+    # ------------------------------------------------------------------------------------ running
+    def poll(self) -> int:
+        """Receive datagrams and run due timers (call every physics step)."""
+        return 0 if self.transport is None else self.transport.poll()
+
+    def install_stages(self, after: str = "battery") -> None:
+        """Add ``emu_links`` (at ``network.tickRate``) and ``emu_poll`` (every step) stages to the run."""
+        sim = self.sim
+        sim.add_stage("emu_links", lambda: self.update_links(sim.state.all_pos_w()), self.cfg.tickRate, after)
+        sim.add_stage("emu_poll", self.poll, None, "emu_links")
+
+    def start_app(self, node: str | int, cmd: list[str], label: str | None = None) -> subprocess.Popen[Any]:
+        """Start ``cmd`` in ``node`` (output in ``apps/<node>-<label>.log``), recorded in the manifest."""
+        assert self.fleet is not None
+        nd = self.fleet[node]
+        logs = self.run_dir / "apps"
+        logs.mkdir(exist_ok=True)
+        log = open(logs / f"{nd.name}-{label or len(self.apps)}.log", "wb")  # noqa: SIM115
+        self._app_logs.append(log)
+        try:
+            p = self.fleet.exec(nd.name, cmd, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+        except OSError as e:
+            from skyemu.sim.errors import SetupError
+
+            raise SetupError(f"cannot start app {cmd!r} in {nd.name}: {e}") from e
+        self.apps.append({"node": nd.name, "cmd": cmd, "pid": p.pid, "proc": p, "t_start": float(self.sim.t)})
+        self.sim.emit("emu_app_start", node=nd.name, cmd=cmd, pid=p.pid)
+        return p
+
+    def counters(self) -> dict[str, np.ndarray]:
+        """The medium's per-link counters ``(K, K)`` (tx, rx, lost, dropped_queue, bytes, attempts)."""
+        return {} if self.medium is None else self.medium.counters.snapshot()
+
+    def summary(self) -> dict[str, Any]:
+        """The ``network`` section of ``summary.json`` in emulated mode."""
+        out: dict[str, Any] = {"mode": "emu", "run_id": self.run.run_id if self.run else None}
+        if self.fleet is not None:
+            out["nodes"] = {n.name: n.ip for n in self.fleet.nodes}
+        c = self.counters()
+        if c:
+            out["medium"] = {k: int(v.sum()) for k, v in c.items()}
+        if self.transport is not None:
+            out["transport"] = self.transport.stats()
+        out["link_ticks"] = self.ticks
+        out["apps"] = [{k: v for k, v in a.items() if k != "proc"} for a in self.apps]
+        if self.sim.pacer is not None:
+            out["realtime"] = self.sim.pacer.stats()
+        return out
+
+    # ------------------------------------------------------------------------------------ teardown
+    def close(self) -> None:
+        """Stop apps, medium, sockets; remove namespaces, TAPs, cgroups, the index entry (idempotent)."""
+        if self.closed:
+            return
+        self.closed = True
+        errors: list[BaseException] = []
+        for a in self.apps:
+            p = a["proc"]
+            a["returncode"] = p.poll()
+        steps = [
+            lambda: self.medium.stop() if self.medium is not None else None,
+            self._write_counters,
+            lambda: self.transport.close() if self.transport is not None else None,
+            lambda: self.fleet.down() if self.fleet is not None and self.fleet.is_up else None,
+            lambda: self.run.close() if self.run is not None else None,
+        ]
+        for step in steps:
+            try:
+                step()
+            except Exception as e:  # keep removing the rest
+                errors.append(e)
+        for f in self._app_logs:
+            with contextlib.suppress(OSError):
+                f.close()
+        if self._tmp_dir is not None:
+            shutil.rmtree(self._tmp_dir, ignore_errors=True)
+        if errors:
+            raise errors[0]
+
+    def _write_counters(self) -> None:
+        if self.medium is None or self._tmp_dir is not None:
+            return
+        c = self.counters()
+        if not c:
+            return
+        names = self.names
+        src, dst = np.nonzero(c["tx"] + c["rx"])
+        with open(self.run_dir / "emu_links.csv", "w", newline="", encoding="utf-8") as fh:
+            w = csv.writer(fh)
+            keys = ["tx", "rx", "lost", "dropped_queue", "bytes", "attempts"]
+            w.writerow(["src", "dst", *keys])
+            for s, d in zip(src, dst, strict=True):
+                w.writerow([names[s], names[d], *(int(c[k][s, d]) for k in keys)])
+
+
+def _close_ref(ref: weakref.ref[EmuBackend]) -> None:
+    b = ref()
+    if b is not None:
+        with contextlib.suppress(Exception):
+            b.close()
+
+
+__all__ = ["NOT_ROOT", "EmuBackend", "preflight"]
