@@ -81,7 +81,7 @@ def test_keys_move_the_target_in_its_frame_and_the_script_stops_fighting():
     sim.step(round(4.0 / sim.dt))  # take-off under way (script from t = 2)
     drv.press(0, "Y")  # take over and turn 10° left
     sim.step(round(0.5 / sim.dt))
-    assert sim.manual_target[0] and sim.state.task_names[sim.state.task[0]] == "Manual"
+    assert sim.state.manual[0] and sim.state.task_names[sim.state.task[0]] == "Manual"
     for key, (axis, sign) in KEYS.items():
         before = sim.state.target[0].copy()
         drv.press(0, key)
@@ -139,7 +139,7 @@ def test_live_view_draws_moves_and_obeys_the_keyboard(browser, shots_dir):
 
         page.mouse.click(200, 700)  # focus the page (on the ground, not a vehicle)
         page.keyboard.press("o")  # take the target over (up)
-        assert _wait(lambda: bool(sim.manual_target[0]), 5), "a key press did not reach the simulation"
+        assert _wait(lambda: bool(sim.state.manual[0]), 5), "a key press did not reach the simulation"
         time.sleep(0.5)
         for key, (axis, sign) in KEYS.items():
             if axis > 1:

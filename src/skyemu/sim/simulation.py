@@ -191,8 +191,18 @@ class Simulation:
     def _stage_behaviors(self) -> None:
         dtb = self.behavior_every * self.dt
         self.contacts.update(self.t)
+        manual = self.state.manual
         for b in self.behaviors:
+            if not (b.moves_target and manual.any()):
+                b.update(self.t, dtb)
+                continue
+            own = manual[b.idx]
+            if own.all():
+                continue
+            rows = b.idx[own]
+            kept = self.state.target[rows].copy()  # a person drives these targets: keep them
             b.update(self.t, dtb)
+            self.state.target[rows] = kept
         self._arming()
         self.ledger.track()
         if self.pacer is not None:

@@ -63,6 +63,7 @@ class WorldState:
         self.soc = self.B[:, 1].copy() if nd else np.zeros(0)
         self.power_w = np.zeros(nd)
         self.voltage_v = np.zeros(nd)
+        self.manual = np.zeros(n, dtype=np.bool_)  #: a person drives the target (viewer): behaviours keep off
         self.task = np.zeros(n, dtype=np.int32)
         self.task_names: list[str] = ["StandBy"]
         self.collisions = np.zeros(n, dtype=np.int32)

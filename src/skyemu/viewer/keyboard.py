@@ -14,11 +14,9 @@ rates (5 m/s, 100 °/s); a held key (auto-repeat) therefore moves the target con
 
 **Ownership.** Only drones whose scenario entry lists ``MoveDroneFromKeyboard`` in ``dynamicScripts`` can
 be driven. On the first key press (or gizmo drag) for a drone, the viewer takes its target over:
-``sim.manual_target[i]`` becomes True (a (N,) bool array this module adds to the simulation), the task label
-becomes ``Manual`` (an event ``manual_control``), and every target-moving behaviour (``moves_target``) of
-its group is skipped for that vehicle (its update is not called when all its vehicles are manual; otherwise
-the manual vehicles' target rows are restored after it). Behaviours written later may also read
-``getattr(sim, "manual_target", None)`` and leave those vehicles alone.
+``sim.state.manual[i]`` becomes True, the task label becomes ``Manual`` (an event ``manual_control``), and
+the run loop keeps every target-moving behaviour (``moves_target``) off that vehicle's target (see
+``Simulation._stage_behaviors``).
 """
 
 from __future__ import annotations
@@ -74,15 +72,12 @@ class TargetDriver:
         self.allowed = np.zeros(n, dtype=bool)
         for i in range(model.n_drones):
             self.allowed[i] = SCRIPT in (getattr(model.player(i), "dynamicScripts", None) or [])
-        existing = getattr(sim, "manual_target", None)
-        self.manual = existing if isinstance(existing, np.ndarray) else np.zeros(n, dtype=bool)
-        sim.manual_target = self.manual  # type: ignore[attr-defined]
+        self.manual = sim.state.manual  #: (N,) bool, shared with the run loop
         self.pending = np.zeros((n, 4))  #: motion still to release: forward, left, up (m), yaw (rad)
         self.step = np.array([SPEED_M_S * STEP_S] * 3 + [math.radians(YAW_RATE_DEG_S) * STEP_S])
         self.rate = np.array([SPEED_M_S] * 3 + [math.radians(YAW_RATE_DEG_S)])
         self.queue: deque[tuple[Any, ...]] = deque()
         self.presses = 0
-        self._guarded: set[int] = set()
         self.dt = sim.behavior_every * sim.dt
         sim.add_stage(
             "viewer_input", self.apply, rate_hz=sim.scenario.physics.behaviorRate, after="behaviors"
@@ -148,32 +143,5 @@ class TargetDriver:
         sim = self.sim
         self.manual[i] = True
         sim.state.target[i, 3:6] = 0.0
-        for b in sim.behaviors:
-            if getattr(b, "moves_target", False) and id(b) not in self._guarded and i in set(b.idx.tolist()):
-                self._guard(b)
         sim.set_task(i, MANUAL_TASK)
         sim.emit("manual_control", vehicle=sim.model.names[i], by="viewer")
-
-    def _guard(self, b: Any) -> None:
-        """Make behaviour ``b`` leave manual vehicles' targets alone."""
-        self._guarded.add(id(b))
-        original = b.update
-        manual = self.manual
-        sim = self.sim
-        idx = b.idx
-
-        def update(t: float, dt: float) -> None:
-            own = manual[idx]
-            if own.all():
-                return
-            if not own.any():
-                original(t, dt)
-                return
-            rows = idx[own]
-            saved = sim.state.target[rows].copy()
-            original(t, dt)
-            sim.state.target[rows] = saved
-            for r in rows:
-                sim.set_task(int(r), MANUAL_TASK)
-
-        b.update = update
