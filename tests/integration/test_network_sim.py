@@ -91,10 +91,14 @@ def _nan_free(x):
     return None if isinstance(x, float) and x != x else x
 
 
-def test_modes_off_option_and_emu():
+def test_modes_off_option_and_emu(monkeypatch, tmp_path):
     assert Simulation(scenario(network={"mode": "off"}, duration=0.1), record=False).extensions == []
     sim = Simulation(make_scenario(duration=0.1), record=False, options={"network": "sim"})
     assert sim.extensions[0].name == "network" and sim.network.station_names == []
     assert Simulation(scenario(duration=0.1), record=False, options={"network": "off"}).extensions == []
-    with pytest.raises(SetupError, match="'emu' is not available yet"):
-        Simulation(scenario(network={"mode": "emu"}, duration=0.1), record=False)
+    # emulated mode needs root: a non-root user gets one clear error and no half-made run folder
+    monkeypatch.setattr("os.geteuid", lambda: 1000)
+    out = tmp_path / "run"
+    with pytest.raises(SetupError, match="needs root"):
+        Simulation(scenario(network={"mode": "emu"}, duration=0.1), out_dir=out)
+    assert not out.exists()

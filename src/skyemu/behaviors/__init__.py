@@ -1,11 +1,19 @@
 """Behaviours: registry (original script names are registered aliases), target following, scripted
-targets, circles, motion primitives. Behaviours move targets; controllers chase them.
+targets, circles, routes with photos, obstacle avoidance, logistics missions and cars, motion primitives.
+Behaviours move targets; controllers chase them.
 
-May import scenario, model and numpy; receives the simulation object at run time (no import of sim at
-module level, so sim can import this package).
+May import scenario, model, sensors and numpy; receives the simulation object at run time (no import of sim
+at module level, so sim can import this package).
 """
 
-from skyemu.behaviors import circle, follow, logistics, scripted  # noqa: F401  (registration side effects)
+from skyemu.behaviors import (  # noqa: F401  (registration side effects)
+    avoidance,
+    circle,
+    follow,
+    logistics,
+    route,
+    scripted,
+)
 from skyemu.behaviors.base import Behavior
 from skyemu.behaviors.registry import get, known, register
 

@@ -2,7 +2,10 @@
 
 A contact of a drone with the ground or a pad at a relative speed below :data:`LANDING_SPEED` is a landing,
 not a collision. Every other drone contact (building, tree, mast, object, another vehicle, or the ground at
-speed) is a collision, counted once per onset of contact with that other body.
+speed) is a collision, counted once per onset of contact with that other body (each static geom counting
+as its own party: the ground, a building, a tree's trunk or crown); a drone that bounces or
+scrapes along the same body re-triggers only after :data:`REARM_S` s without touching it, so one crash is
+one event.
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ from skyemu.model.world import GeomKind
 from skyemu.sim.state import WorldState
 
 LANDING_SPEED = 1.5  #: m/s; slower touchdowns on ground/pads are landings
+REARM_S = 1.0  #: s a (drone, body) pair must be apart before a new contact counts as a new collision
 
 
 class ContactMonitor:
@@ -35,6 +39,7 @@ class ContactMonitor:
         self.nd = m.n_drones
         self.in_contact = np.zeros(self.nd, dtype=np.bool_)
         self.active: set[tuple[int, int]] = set()  # (drone, other body) pairs in collision
+        self.last_touch: dict[tuple[int, int], float] = {}  # pair -> last time seen in contact
         self.prev_vel = np.zeros((self.nd, 3))  # velocity at the previous scan: the speed before impact
 
     def update(self, t: float) -> None:
@@ -75,11 +80,14 @@ class ContactMonitor:
         now: set[tuple[int, int]] = set()
         hits = np.nonzero(~soft)[0]
         for r in hits:
-            key = (int(drone[r]), int(self.body[g[r, 1]]))
+            key = (int(drone[r]), self._party(int(g[r, 1])))
             if key in now:
                 continue
             now.add(key)
             if key in self.active:
+                continue
+            last = self.last_touch.get(key)
+            if last is not None and t - last < REARM_S:  # the same crash bouncing or scraping
                 continue
             self._emit(
                 t,
@@ -92,10 +100,18 @@ class ContactMonitor:
             )
         # a pair stays active while in contact at all (even softly), so one crash counts once
         for r in np.nonzero(soft)[0]:
-            key = (int(drone[r]), int(self.body[g[r, 1]]))
+            key = (int(drone[r]), self._party(int(g[r, 1])))
             if key in self.active:
                 now.add(key)
+        for key in now:
+            self.last_touch[key] = t
         self.active = now
+
+    def _party(self, geom: int) -> int:
+        """Identity of the other party of a contact: its body, or for static geoms (all on the world body:
+        ground, each building, tree part, pad, mast) the geom itself (encoded as −1 − geom)."""
+        b = int(self.body[geom])
+        return b if b != 0 else -1 - geom
 
     def _emit(self, t: float, row: int, drone: int, geom: int, kind: int, owner: int, rel: float) -> None:
         st = self.state
