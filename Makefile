@@ -4,7 +4,7 @@ VENV  := .venv
 PY    := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-$(shell sha1sum pyproject.toml | cut -c1-10)
 SYS   := $(VENV)/.sysdeps
-SCENARIO ?= scenarios/first.json
+SCENARIO ?= scenarios/third.json
 
 .PHONY: run test bench lint format clean install sysdeps view
 
