@@ -38,8 +38,8 @@ bench: $(STAMP)
 	@for b in benchmarks/*.py; do echo "# $$b"; $(PY) $$b || exit $$?; done
 
 lint: $(STAMP)
-	$(VENV)/bin/ruff check src tests benchmarks
-	$(VENV)/bin/ruff format --check src tests benchmarks
+	$(VENV)/bin/ruff check src tests benchmarks examples
+	$(VENV)/bin/ruff format --check src tests benchmarks examples
 
 format: $(STAMP)
 	$(VENV)/bin/ruff format src tests benchmarks
