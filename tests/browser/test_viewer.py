@@ -164,7 +164,7 @@ def test_replay_view_plays_a_run_folder(browser, tmp_path, shots_dir):
 
     from skyemu.viewer.replay import Replay
 
-    Simulation(_first(12), out_dir=tmp_path / "run").run()
+    Simulation(_first(40), out_dir=tmp_path / "run").run()
     rep = Replay(tmp_path / "run", port=free_port())
     rep.speed = 2.0
     rep.panel.follow_box.value = True
@@ -185,8 +185,8 @@ def test_replay_view_plays_a_run_folder(browser, tmp_path, shots_dir):
         assert not_blank(_scene(page)), "the replay view stays blank"
         rep.seek(3.0)  # from the take-off
         time.sleep(0.5)
+        t_a = rep.t  # before the screenshot: software rendering of one can take seconds on a loaded machine
         a = pixels(page.screenshot(clip=SCENE_CLIP))
-        t_a = rep.t
         time.sleep(1.5)
         page.screenshot(path=str(shots_dir / "replay.png"))
         b = pixels(page.screenshot(clip=SCENE_CLIP))

@@ -142,6 +142,9 @@ class RunData:
         return self.t[a:b:step], self.pos[a:b:step, i, 2], self.rssi[a:b:step, i]
 
 
+MAX_STEP_S = 0.25  #: s of wall time one replay frame may advance at most
+
+
 class Replay:
     """Serves a :class:`RunData` on ``host:port``; :meth:`tick` advances the playback (call it in a loop)."""
 
@@ -202,6 +205,7 @@ class Replay:
     def seek(self, t: float, play: bool = True) -> None:
         """Jump to simulated time ``t`` (s) and play from there (or stay paused)."""
         self.t = min(max(t, 0.0), self.data.t_end)
+        self._wall = time.perf_counter()
         self.scene.reset_trails()
         self.playing = play
         self.play.label = "Pause" if play else "Play"
@@ -210,7 +214,8 @@ class Replay:
         """Advance by the wall time since the last call × speed and draw."""
         now = time.perf_counter()
         if self.playing:
-            self.t = min(self.t + (now - self._wall) * self.speed, self.data.t_end)
+            # a stalled draw does not skip ahead: at most MAX_STEP_S of wall time per frame
+            self.t = min(self.t + min(now - self._wall, MAX_STEP_S) * self.speed, self.data.t_end)
             if self.t >= self.data.t_end:
                 self.playing = False
                 self.play.label = "Play"
