@@ -18,6 +18,7 @@ import numba as nb
 import numpy as np
 
 from skyemu.control.mixer import mix
+from skyemu.dynamics.frames import quat_to_matrix
 from skyemu.model.arrays import (
     CEILING,
     DRAG_LIN,
@@ -165,16 +166,7 @@ def cascade(
         ydx, ydy, ydz = ydx / yn, ydy / yn, ydz / yn
         xdx, xdy, xdz = ydy * zdz - ydz * zdy, ydz * zdx - ydx * zdz, ydx * zdy - ydy * zdx
         # current rotation matrix (columns = body axes in world)
-        qw, qx, qy, qz = quat[i, 0], quat[i, 1], quat[i, 2], quat[i, 3]
-        r00 = 1 - 2 * (qy * qy + qz * qz)
-        r01 = 2 * (qx * qy - qw * qz)
-        r02 = 2 * (qx * qz + qw * qy)
-        r10 = 2 * (qx * qy + qw * qz)
-        r11 = 1 - 2 * (qx * qx + qz * qz)
-        r12 = 2 * (qy * qz - qw * qx)
-        r20 = 2 * (qx * qz - qw * qy)
-        r21 = 2 * (qy * qz + qw * qx)
-        r22 = 1 - 2 * (qx * qx + qy * qy)
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = quat_to_matrix(quat, i)
         # M = R_dᵀ R ; e_R = ½ vee(M − Mᵀ)
         m01 = xdx * r01 + xdy * r11 + xdz * r21
         m10 = ydx * r00 + ydy * r10 + ydz * r20

@@ -14,6 +14,7 @@ import math
 import numba as nb
 import numpy as np
 
+from skyemu.dynamics.frames import quat_to_matrix
 from skyemu.model.arrays import (
     ARM_A,
     DRAG_LIN,
@@ -82,16 +83,7 @@ def rotor_forces(
         a = P[i, ARM_A]
         tx *= a
         ty *= a
-        qw, qx, qy, qz = quat[i, 0], quat[i, 1], quat[i, 2], quat[i, 3]
-        r00 = 1 - 2 * (qy * qy + qz * qz)
-        r01 = 2 * (qx * qy - qw * qz)
-        r02 = 2 * (qx * qz + qw * qy)
-        r10 = 2 * (qx * qy + qw * qz)
-        r11 = 1 - 2 * (qx * qx + qz * qz)
-        r12 = 2 * (qy * qz - qw * qx)
-        r20 = 2 * (qx * qz - qw * qy)
-        r21 = 2 * (qy * qz + qw * qx)
-        r22 = 1 - 2 * (qx * qx + qy * qy)
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = quat_to_matrix(quat, i)
         vrx, vry, vrz = vel[i, 0] - wind[i, 0], vel[i, 1] - wind[i, 1], vel[i, 2] - wind[i, 2]
         drag = P[i, DRAG_LIN] + P[i, DRAG_QUAD] * math.sqrt(vrx * vrx + vry * vry + vrz * vrz)
         xfrc[i, 0] = r02 * ft - drag * vrx
