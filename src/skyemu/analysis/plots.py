@@ -38,9 +38,9 @@ def plot_run(run_dir: str | Path) -> list[Path]:
     summary = json.loads((run / "summary.json").read_text()) if (run / "summary.json").exists() else {}
     names = list(dict.fromkeys(tel["vehicle"]))
     files = [
-        _altitude(cols, names, out / "altitude.png"),
+        _time_series(cols, names, "altitude", "altitude (m)", out / "altitude.png"),
         _trajectories(cols, names, resolved, out / "trajectories_3d.png"),
-        _battery(cols, names, out / "battery.png"),
+        _time_series(cols, names, "battery_pct", "battery (%)", out / "battery.png"),
     ]
     if summary:
         files.append(_energy_per_task(summary, out / "energy_per_task.png"))
@@ -69,13 +69,16 @@ def _series(cols: dict[str, np.ndarray], name: str) -> dict[str, np.ndarray]:
     return {k: v[m] for k, v in cols.items()}
 
 
-def _altitude(cols, names, path: Path) -> Path:
+def _time_series(cols, names, column: str, ylabel: str, path: Path) -> Path:
+    """One line per vehicle of telemetry ``column`` over time (vehicles without data are skipped)."""
     fig, ax = plt.subplots(figsize=(7, 3.5))
     for n in names:
         s = _series(cols, n)
-        ax.plot(s["t"], s["altitude"], label=n, lw=1.4)
+        if np.all(np.isnan(s[column])):
+            continue
+        ax.plot(s["t"], s[column], label=n, lw=1.4)
     ax.set_xlabel("time (s)")
-    ax.set_ylabel("altitude (m)")
+    ax.set_ylabel(ylabel)
     ax.grid(alpha=0.3)
     ax.legend(loc="best", fontsize=8)
     fig.tight_layout()
@@ -97,23 +100,6 @@ def _trajectories(cols, names, resolved: dict, path: Path) -> Path:
     ax.set_ylabel("y north (m)")
     ax.set_zlabel("altitude (m)")
     ax.legend(loc="upper left", fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=DPI)
-    plt.close(fig)
-    return path
-
-
-def _battery(cols, names, path: Path) -> Path:
-    fig, ax = plt.subplots(figsize=(7, 3.5))
-    for n in names:
-        s = _series(cols, n)
-        if np.all(np.isnan(s["battery_pct"])):
-            continue
-        ax.plot(s["t"], s["battery_pct"], label=n, lw=1.4)
-    ax.set_xlabel("time (s)")
-    ax.set_ylabel("battery (%)")
-    ax.grid(alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=DPI)
     plt.close(fig)
