@@ -131,12 +131,22 @@ def messages_benchmark(fleet: np.ndarray, stations: np.ndarray, grid: BuildingGr
             net.advance(t)
         net.advance(t + 10)
         rates.append(ticks * per_tick / (time.perf_counter() - t0))
-    return {"name": "simnet_messages", "n": n, "m": len(stations), "messages_per_s": round(statistics.median(rates)),
-            "messages": ticks * per_tick, "includes_link_updates": True}  # fmt: skip
+    return {
+        "name": "simnet_messages",
+        "n": n,
+        "m": len(stations),
+        "messages_per_s": round(statistics.median(rates)),
+        "messages": ticks * per_tick,
+        "includes_link_updates": True,
+    }
 
 
-def third_scenario(duration: float = 300.0) -> dict | None:
-    """The third scenario with the simulated network for ``duration`` simulated seconds (if it exists)."""
+def third_scenario(duration: float = 300.0, repeat: int = 3) -> dict | None:
+    """The third scenario as ``skyemu run scenarios/third.json`` runs it: its own network section (simulated
+    mode), recorded into a temporary run folder (telemetry, events, network files, missions.csv, summary; no
+    plots), ``duration`` simulated seconds; ``wall_s`` is the median of ``repeat`` runs (world compile
+    included) after a short warm-up, ``rtf`` = simulated / wall seconds."""
+    import tempfile
     from pathlib import Path
 
     path = Path(__file__).resolve().parents[1] / "scenarios" / "third.json"
@@ -145,14 +155,26 @@ def third_scenario(duration: float = 300.0) -> dict | None:
     import skyemu
     from skyemu.sim import Simulation
 
-    scn = skyemu.load(path)
-    sim = Simulation(scn, record=False, duration=duration, options={"network": "sim"})
-    t0 = time.perf_counter()
-    summary = sim.run()
-    wall = time.perf_counter() - t0
-    net = summary.get("network", {})
-    return {"name": "third_scenario_network", "n": sim.model.n, "sim_s": duration, "wall_s": round(wall, 3),
-            "messages_sent": net.get("messages_sent"), "pdr": net.get("pdr")}  # fmt: skip
+    def once(seconds: float) -> tuple[float, dict]:
+        with tempfile.TemporaryDirectory() as d:
+            t0 = time.perf_counter()
+            sim = Simulation(skyemu.load(path), out_dir=Path(d) / "run", duration=seconds)
+            summary = sim.run()
+            return time.perf_counter() - t0, summary
+
+    once(5.0)  # warm-up: numba caches, imports
+    runs = [once(duration) for _ in range(repeat)]
+    wall = statistics.median(r[0] for r in runs)
+    s = runs[0][1]
+    net = s.get("network", {})
+    mis = net.get("missions", {})
+    return {"name": "third_scenario_network", "n": s["n_vehicles"], "sim_s": duration, "repeat": repeat,
+            "wall_s": round(wall, 3), "rtf": round(duration / wall, 2),
+            "walls_s": [round(r[0], 3) for r in runs],
+            "network_mode": net.get("mode"), "messages_sent": net.get("messages_sent"), "pdr": net.get("pdr"),
+            "missions_sent": mis.get("missions_sent"), "missions_received": mis.get("missions_received"),
+            "missions_completed": s["logistics"]["missions_completed"],
+            "time_out_of_coverage_s": net.get("time_out_of_coverage_s")}  # fmt: skip
 
 
 if __name__ == "__main__":

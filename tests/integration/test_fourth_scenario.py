@@ -1,20 +1,34 @@
-"""The fourth scenario (SIGCOMM'25 demo, flight side): two drones and a truck with a roof pad. DRO001A picks
-up its package, lands on the moving truck, rides with it to the customer's street, takes off and delivers;
-DRO002B does an ordinary delivery; the truck follows its road."""
+"""The fourth scenario (SIGCOMM'25 demo, flight side) without the network: two drones and a truck with a roof
+pad. DRO001A picks up its package, lands on the moving truck (planned ``viaTruck`` ride), rides with it to
+the customer's street, takes off and delivers; DRO002B does an ordinary delivery; the truck follows its
+road. (With the network, the default of ``fourth.json``, the truck landing is the reaction to coverage loss:
+``test_fourth_network.py``.)"""
 
 from __future__ import annotations
+
+import json
 
 import numpy as np
 from tests.conftest import SCENARIOS
 
-from skyemu import load
 from skyemu.behaviors.logistics.car import CarPathPlanning
+from skyemu.scenario.loader import from_dict
 from skyemu.sim import Simulation
 
 
+def _moving_truck_scenario():
+    """fourth.json with the truck leaving on a timer (50 s, 4 m/s): the drone lands on it while it drives."""
+    data = json.loads((SCENARIOS / "fourth.json").read_text())
+    data["duration"] = 260
+    params = data["players"][2]["behaviorParams"]["CarPathPlanning"]
+    params.update(startWhen="time", startAt=50, speed=4.0)
+    return from_dict(data)[0]
+
+
 def test_drone_lands_on_the_moving_truck_and_rides_with_it():
-    scn = load(SCENARIOS / "fourth.json")
-    sim = Simulation(scn, record=False)
+    scn = _moving_truck_scenario()
+    sim = Simulation(scn, record=False, options={"network": "off"})
+    assert getattr(sim, "network", None) is None
     st = sim.state
     car = sim.model.names.index("CAR003C")
     k = car - sim.model.n_drones

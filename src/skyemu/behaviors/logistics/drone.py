@@ -34,6 +34,16 @@ the ``MoveToCheckPoint`` legs are replaced by the A* waypoints around buildings 
 step). A mission with ``viaTruck`` adds ``MoveToTruck``, ``LandOnTruck``, ``RideTruck`` after the pick-up:
 the drone lands on the moving truck's roof pad (welded on touchdown, motors off), rides until the truck
 stops, then takes off and delivers.
+
+**Coverage loss (fourth scenario, original §6.4).** When the run has a network (``sim.network``), a
+``viaTruck`` mission is flown directly and the truck is the emergency landing site: if the drone's
+``sim.network.coverage.online`` flag goes false (for ``coverageGrace`` s) on a cruise leg between the pick-up
+and the delivery (``MoveToCheckPoint`` / ``MoveToDelivery``), it keeps its last direction while braking at
+``brakeDecel`` (task ``EmergencyBrake``, event ``emergency_brake``); once slower than 0.1 m/s it replaces the
+rest of the leg by the truck's roof pad — above the pad at its current altitude, then the pad (event
+``emergency_truck_landing``) — lands on the truck (moving or waiting), rides it until it stops, takes off and
+delivers. Once per mission. ``truckLanding: "always"`` keeps the planned ride even with a network; without a
+network the planned ride is flown.
 """
 
 from __future__ import annotations
@@ -74,6 +84,8 @@ TOUCHDOWN_BELOW = 0.05  #: m the pad goal lies below the resting height (firm co
 DB_WAIT_TICKS = 5  #: the original handles a new mission after > 5 fixed updates
 TRUCK_TRIGGER = 0.08  #: m above the roof pad where the drone is welded (the original's trigger box)
 TRUCK_DESCENT = 0.8  #: m/s descent onto the truck
+BRAKE_SLOW = 0.1  #: m/s: below this the braking drone replans to the truck (the original's threshold)
+BRAKE_WAIT_MAX = 5.0  #: s after the braking target stopped: replan even if the drone still drifts
 
 
 class DroneMissionParams(BaseModel):
@@ -86,6 +98,10 @@ class DroneMissionParams(BaseModel):
     clearance: float = Field(3.0, ge=0, le=50)  # m, A* distance kept from obstacles
     thrustMargin: float = Field(0.75, gt=0.1, le=0.95)  # refuse if (m + package)·g > this × maxThrust
     attachRadius: float = Field(0.3, gt=0, le=2)  # m, package within this of the drone's grab point
+    #: with a network, a viaTruck mission lands on the truck only when coverage is lost ("always": planned)
+    truckLanding: Literal["onCoverageLoss", "always"] = "onCoverageLoss"
+    coverageGrace: float = Field(1.0, ge=0, le=60)  # s offline on a cruise leg before the reaction
+    brakeDecel: float = Field(2.0, gt=0, le=10)  # m/s², the original's 2 x acc
 
 
 @dataclass
@@ -97,6 +113,7 @@ class Step:
     vmax: float
     yaw: float | None = None
     action: str | None = None  #: pickup | deliver | truck | ride | None
+    watch: bool = False  #: a cruise leg carrying the package: coverage loss triggers the truck landing
 
 
 @dataclass
@@ -119,6 +136,11 @@ class Agent:
     ride_car: int = -1
     ride_still: float = 0.0
     ride_moved: float = 0.0
+    rescue_car: int = -1  #: truck of the current mission for an emergency landing (-1 none / used)
+    offline_since: float | None = None  #: time the coverage flag went false (None: online)
+    brake_dir: np.ndarray | None = None  #: unit direction while braking (None: not braking)
+    brake_v: float = 0.0  #: target speed while braking, m/s
+    brake_stop_t: float | None = None  #: time the braking target stopped
 
 
 @register(
@@ -158,6 +180,7 @@ class DroneLogistics(Behavior):
         self.link: Any = None
         self.pool: PackagePool | None = None
         self.planner: GridPlanner | None = None
+        self.coverage: Any = None  #: the network's CoverageMonitor (None: no network)
         self.status_interval = 5.0
 
     # ------------------------------------------------------------------------------------ wiring
@@ -170,6 +193,12 @@ class DroneLogistics(Behavior):
         if not self.primary:
             return
         self.link, self.pool, self.status_interval = link, pool, status_interval
+        self.coverage = getattr(getattr(self.sim, "network", None), "coverage", None)
+        if self.coverage is not None:
+            by_index = {a.i: a for a in self.agents}
+            self.coverage.on_change(lambda i, online, t: self._coverage_changed(by_index.get(i), online, t))
+            for a in self.agents:
+                a.offline_since = None if self.coverage.online[a.i] else self.sim.t
         for a in self.agents:
             link.on_receive(a.i, lambda msg, a=a: self._receive(a, msg))
             self._report(a)
@@ -219,6 +248,10 @@ class DroneLogistics(Behavior):
         a.next_status = self.sim.t + self.status_interval
         self.link.report(a.i, status)
 
+    def _coverage_changed(self, a: Agent | None, online: bool, t: float) -> None:
+        if a is not None:
+            a.offline_since = None if online else (a.offline_since if a.offline_since is not None else t)
+
     # ------------------------------------------------------------------------------------ tick
     def update(self, t: float, dt: float) -> None:
         if not self.primary:
@@ -252,6 +285,7 @@ class DroneLogistics(Behavior):
             return
         mission["missionStatus"] = "InProgress"
         a.current, a.steps, a.k = mission, steps, -1
+        a.brake_dir = None
         a.package = self.pool.by_mission(mission["missionId"]) if self.pool is not None else None
         self.sim.emit(
             "mission_start",
@@ -291,6 +325,10 @@ class DroneLogistics(Behavior):
             Step("TakeOff", cps[3], v / 2, yaws[3]),
         ]
         truck = m.get("viaTruck")
+        a.rescue_car = -1
+        if truck and self.coverage is not None and self.p.truckLanding == "onCoverageLoss":
+            a.rescue_car = self.sim.model.names.index(truck)  # the emergency landing site
+            truck = None
         if truck:
             car = self.sim.model.names.index(truck)
             steps += [
@@ -304,7 +342,10 @@ class DroneLogistics(Behavior):
                 s.goal = s.goal.copy()
             a.ride_car = car
         else:
-            steps += legs(cps[3], cps[4], cps[5], yaws[4], "MoveToDelivery")
+            cruise = legs(cps[3], cps[4], cps[5], yaws[4], "MoveToDelivery")
+            for s in cruise:
+                s.watch = True
+            steps += cruise
         steps += [
             Step("Land", deliv_top + np.array([0, 0, 1.0]), v),
             Step("DeliverPackage", deliv_rest, SLOW, action="deliver"),
@@ -376,6 +417,17 @@ class DroneLogistics(Behavior):
         s = a.steps[a.k]
         row = st.target[a.i]
         pos = st.pos_w[a.i]
+        if a.brake_dir is not None:
+            self._brake(a, t, dt, row)
+            return
+        if (
+            s.watch
+            and a.rescue_car >= 0
+            and a.offline_since is not None
+            and t - a.offline_since >= self.p.coverageGrace - 1e-9
+        ):
+            self._start_brake(a, t, row)
+            return
         if s.action in ("truck", "truck_land", "ride"):
             if self._truck_step(a, s, t, dt, row, pos):
                 self._next_step(a, t)
@@ -478,6 +530,73 @@ class DroneLogistics(Behavior):
         a.ride_still = a.ride_still + dt if spd < 0.05 else 0.0
         arrived = st.task_names[st.task[a.ride_car]] == "Arrived"  # the car finished its road route
         return a.ride_still > 2.0 and (a.ride_moved > 1.0 or arrived)
+
+    # ------------------------------------------------------------------------------------ coverage loss
+    def _start_brake(self, a: Agent, t: float, row: np.ndarray) -> None:
+        """Coverage lost on a cruise leg: keep the target's last direction and brake."""
+        sim = self.sim
+        vel = row[3:6].copy()
+        speed = float(np.linalg.norm(vel))
+        if speed < 1e-6:
+            vel = sim.state.vel_w[a.i].copy()
+            speed = float(np.linalg.norm(vel))
+        a.brake_dir = vel / speed if speed > 1e-6 else np.zeros(3)
+        a.brake_v = speed
+        a.brake_stop_t = None
+        sim.set_task(a.i, "EmergencyBrake")
+        sim.emit(
+            "emergency_brake",
+            vehicle=sim.model.names[a.i],
+            mission=a.current["missionId"] if a.current else None,
+            speed_m_s=round(speed, 3),
+            offline_s=round(t - (a.offline_since if a.offline_since is not None else t), 3),
+            pos=[round(float(x), 3) for x in sim.state.pos_w[a.i]],
+        )
+
+    def _brake(self, a: Agent, t: float, dt: float, row: np.ndarray) -> None:
+        """Decelerate the target along its last direction; replan to the truck once the drone is slow."""
+        assert a.brake_dir is not None
+        a.brake_v = max(a.brake_v - self.p.brakeDecel * dt, 0.0)
+        row[0:3] += a.brake_dir * a.brake_v * dt
+        row[3:6] = a.brake_dir * a.brake_v
+        if a.brake_v > 0.0:
+            return
+        if a.brake_stop_t is None:
+            a.brake_stop_t = t
+        slow = float(np.linalg.norm(self.sim.state.vel_w[a.i])) < BRAKE_SLOW
+        if slow or t - a.brake_stop_t > BRAKE_WAIT_MAX:
+            self._replan_to_truck(a, t, row)
+
+    def _replan_to_truck(self, a: Agent, t: float, row: np.ndarray) -> None:
+        """Replace the rest of the cruise leg by the truck's roof pad (above it at the current altitude,
+        then the pad), the ride and a take-off; the delivery and the return follow as planned."""
+        sim = self.sim
+        car, k = a.rescue_car, a.k
+        j = max(q for q in range(k, len(a.steps)) if a.steps[q].state == "MoveToDelivery")
+        v = a.steps[j].vmax
+        pad, _ = self._truck_pad(car)
+        z = float(row[2])
+        here = np.array([pad[0], pad[1], z])
+        rescue = [
+            Step("MoveToTruck", here, v, None, action="truck"),
+            Step("LandOnTruck", here.copy(), TRUCK_DESCENT, None, action="truck_land"),
+            Step("RideTruck", here.copy(), 0.0, None, action="ride"),
+            Step("TakeOff", here.copy(), v / 2, None, action="truck_takeoff"),
+        ]
+        a.steps = [*a.steps[: k + 1], *rescue, *a.steps[j:]]
+        a.ride_car, a.rescue_car = car, -1  # once per mission
+        a.brake_dir = None
+        a.mover.v = 0.0
+        row[3:6] = 0.0
+        sim.emit(
+            "emergency_truck_landing",
+            vehicle=sim.model.names[a.i],
+            truck=sim.model.names[car],
+            mission=a.current["missionId"] if a.current else None,
+            pad=[round(float(x), 3) for x in pad],
+            altitude_m=round(z, 3),
+        )
+        self._next_step(a, t)
 
     def _board_truck(self, a: Agent, t: float) -> None:
         from mujoco import mj_kinematics

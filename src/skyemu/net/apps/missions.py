@@ -10,7 +10,10 @@ with the logistics package's in-process link):
 * ``on_receive(drone_index, callback)`` — ``callback(mission)`` runs once per mission, when it reaches the
   drone (duplicates are dropped).
 * ``report(drone_index, status: dict)`` — the drone reports an event (mission status change); sent reliably
-  the same way (port :data:`PORT_STATUS_EVENT`); the drone also sends its periodic report right away.
+  the same way (port :data:`PORT_STATUS_EVENT`); the drone also sends its periodic report right away. A new
+  report with the same mission id and status (and no other reason) as one still unacknowledged replaces it
+  (the centre needs the newest copy once, not every copy), so a drone out of coverage keeps at most one
+  retransmitting transfer per distinct status instead of one per periodic report.
 * ``on_status(callback)`` — ``callback(drone_index, status)`` runs once per reported status, when it reaches
   the centre.
 
@@ -96,6 +99,8 @@ class NetworkMissionLink:
         self._seen: dict[int, set[int]] = {}  # receiver node -> seqs already delivered
         self._mission_cb: dict[int, list[Callable[[dict], None]]] = {}
         self._status_cb: list[Callable[[int, dict], None]] = []
+        self._status_out: dict[tuple[int, Any, Any, Any], int] = {}  # (drone, mission, status, reason) -> seq
+        self.statuses_superseded = 0
         self.missions_sent = 0
         self.missions_received = 0
         self.missions_undeliverable = 0
@@ -136,7 +141,13 @@ class NetworkMissionLink:
         """Drone ``drone_index`` reports a status event to the centre (reliably)."""
         if self.centre is None:
             return
+        key = (int(drone_index), status.get("missionId"), status.get("missionStatus"), status.get("reason"))
+        old = self._status_out.pop(key, None)
+        if old is not None and old in self._out:  # still unacknowledged: the fresher copy replaces it
+            self._out.pop(old).ack()
+            self.statuses_superseded += 1
         self._seq += 1
+        self._status_out[key] = self._seq
         body = {"seq": self._seq, "sent_t": self.transport.now(), "status": status}
         name = self.transport.names[drone_index]
         self._out[self._seq] = _Reliable(
@@ -229,6 +240,7 @@ class NetworkMissionLink:
             "missions_received": self.missions_received,
             "missions_undeliverable": self.missions_undeliverable,
             "statuses_received": self.statuses_received,
+            "statuses_superseded": self.statuses_superseded,
             "mission_latency_s": {
                 "p50": round(float(np.percentile(lat, 50)), 6) if lat.size else None,
                 "max": round(float(lat.max()), 6) if lat.size else None,

@@ -557,10 +557,7 @@ class SimNetwork(Transport):
         ok_t, fail_t = _costs(self.mode, length, rate, False)
         cw1, slot = _cw(self.mode, limit)
         u = self.rng.random(limit)
-        if self.p.backoff == "random":
-            bo = self.rng.integers(0, cw1) * slot
-        else:
-            bo = (cw1 - 1) / 2.0 * slot
+        bo = self.rng.integers(0, cw1) * slot if self.p.backoff == "random" else (cw1 - 1) / 2.0 * slot
         spent = 0.0
         for k in range(limit):
             if u[k] >= per:
