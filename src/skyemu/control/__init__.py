@@ -1,6 +1,7 @@
 """Control: batched cascaded multirotor controller and mixer (compiled kernels).
 
-Imports model (constants layout), numpy and numba only; never sim, viewer or cli.
+Imports model (constants layout), dynamics.frames (kernel helpers), numpy and numba only; never sim, viewer
+or cli. Car controllers live in :mod:`skyemu.control.car`.
 """
 
 from skyemu.control.multirotor import cascade, default_gains

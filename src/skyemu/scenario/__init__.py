@@ -1,6 +1,7 @@
 """Describe: the scenario file format (typed schema, original-format loader, procedural city, errors).
 
-Imports only pydantic, numpy and the standard library; never sim, viewer or cli.
+Imports pydantic, numpy, the standard library and the pure-data ``network`` section model
+(:mod:`skyemu.net.config`, which imports only the channel library); never sim, viewer or cli.
 """
 
 from skyemu.scenario.errors import Problem, ScenarioError
