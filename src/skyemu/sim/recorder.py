@@ -21,7 +21,7 @@ from skyemu.sim.state import WorldState
 
 FLOAT_COLUMNS = (
     "x", "y", "z", "vx", "vy", "vz", "roll_deg", "pitch_deg", "yaw_deg", "speed", "altitude",
-    "battery_pct", "battery_v", "power_w", "target_x", "target_y", "target_z",
+    "battery_pct", "battery_v", "power_w", "target_x", "target_y", "target_z", "payload_kg",
 )  # fmt: skip
 
 
@@ -101,6 +101,7 @@ class Recorder:
             ("battery_pct", st.soc * 100.0),
             ("battery_v", st.voltage_v),
             ("power_w", st.power_w),
+            ("payload_kg", st.payload_kg),
         ):
             c[key][self.k : self.k + nd] = src
             c[key][self.k + nd : self.k + n] = math.nan

@@ -80,7 +80,8 @@ class RunData:
             task[ti, vi] = np.asarray(tab["task"], dtype=object)[ok]
         self.task = task
         self.rssi = grid("rssi_dbm")
-        self.serving = grid("serving", -1.0)
+        self.serving = grid("serving_bs", -1.0)  # telemetry: serving station index (network runs)
+        self.payload = np.nan_to_num(grid("payload_kg", 0.0))
         self._network(index)
         for a in (self.pos, self.target):  # fill vehicles missing at some ticks with their last pose
             for k in range(1, T):
@@ -103,9 +104,10 @@ class RunData:
             ok = vi >= 0
             if "rssi_dbm" in tab:
                 self.rssi[ti[ok], vi[ok]] = np.asarray(tab["rssi_dbm"], float)[ok]
-            if "serving" in tab:
+            key = "serving_index" if "serving_index" in tab else "serving" if "serving" in tab else None
+            if key is not None:
                 bs = {b.name: k for k, b in enumerate(self.model.base_stations)}
-                raw = tab["serving"]
+                raw = tab[key]
                 vals = np.array(
                     [bs.get(v, -1) if isinstance(v, str) else (-1 if v is None else v) for v in raw]
                 )
@@ -115,7 +117,6 @@ class RunData:
         """The frame of telemetry tick ``k``."""
         tgt = np.zeros((self.pos.shape[1], 4))
         tgt[:, 0:3] = self.target[k]
-        payload = np.zeros(self.pos.shape[1])
         return Frame(
             t=float(self.t[k]),
             pos=self.pos[k],
@@ -128,7 +129,7 @@ class RunData:
             armed=self.armed[k],
             rssi_dbm=self.rssi[k],
             serving=self.serving[k].astype(np.int64),
-            payload_kg=payload,
+            payload_kg=self.payload[k],
         )
 
     def index(self, t: float) -> int:
