@@ -142,3 +142,16 @@ def test_pcap_round_trip(tmp_path: object) -> None:
     lt, recs = read_pcap(path)
     assert lt == LINKTYPE_ETHERNET and len(recs) == 1
     assert recs[0][0] == pytest.approx(1700000000.25) and recs[0][1][:6] == MACS[1]
+
+
+def test_timing_comes_from_the_channel_library_per_mode():
+    from skyemu.net.mac import frame_airtime_s
+
+    assert MacTiming.for_mode("g") == MacTiming()  # the defaults are 802.11g's
+    a = MacTiming.for_mode("a", 5.18e9)
+    assert (a.slot_us, a.sifs_us, a.difs_us) == (9.0, 16.0, 34.0)
+    b = MacTiming.for_mode("b")
+    assert (b.slot_us, b.sifs_us, b.difs_us, b.cw_min) == (20.0, 10.0, 50.0, 31)
+    # same data-frame airtime as the simulated network (802.11g adds a 6 µs signal extension after the frame)
+    g = MacTiming.for_mode("g")
+    assert g.duration_us(1500, 54.0) + 6.0 == pytest.approx(float(frame_airtime_s(1500, 54.0, "g")) * 1e6)

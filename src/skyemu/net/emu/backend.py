@@ -233,9 +233,12 @@ class EmuBackend:
         self.links = LinkTable(len(self.names), per=1.0, rate_mbit_s=6.0, reachable=False, cca=False)
         self.update_links(self.sim.state.all_pos_w())
         mac = self.cfg.mac
+        radio = self.cfg.baseStationRadio  # one shared channel: the base stations' 802.11 mode and band
         seed = np.random.SeedSequence(entropy=self.sim.scenario.seed, spawn_key=(MEDIUM_SEED_KEY,))
         mcfg = MediumConfig(
-            timing=MacTiming(retry_limit=mac.retryLimit, backoff=mac.backoff),
+            timing=MacTiming.for_mode(
+                radio.mode, radio.freq_hz(), retry_limit=mac.retryLimit, backoff=mac.backoff
+            ),
             queue_limit=mac.queueLimit,
             seed=int(seed.generate_state(1)[0]),
             pcap_path=str(self.run_dir / "medium.pcap") if emu.pcap else None,

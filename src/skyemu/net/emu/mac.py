@@ -35,6 +35,36 @@ class MacTiming:
     backoff: str = "random"
 
     @classmethod
+    def for_mode(
+        cls, mode: str = "g", freq_hz: float | None = None, *, retry_limit: int = 7, backoff: str = "random"
+    ) -> MacTiming:
+        """The timing of 802.11 ``mode`` from the channel library's PHY constants
+        (:func:`skyemu.net.mac.phy_timing`), so the emulated medium and the simulated network agree: slot,
+        SIFS (plus 802.11g's signal extension), DIFS, contention window; OFDM 20 µs preamble and 4 µs symbols,
+        ACK at 6 Mbit/s — or DSSS (802.11b): 192 µs long preamble, continuous bits, ACK at 1 Mbit/s."""
+        from skyemu.net.mac import phy_timing
+
+        ph = phy_timing(mode, freq_hz)
+        dsss = mode == "b"
+
+        def us(seconds: float) -> float:
+            return round(seconds * 1e6, 6)
+
+        return cls(
+            slot_us=us(ph.slot_s),
+            sifs_us=us(ph.sifs_s + ph.signal_ext_s),
+            difs_us=us(ph.difs_s + ph.signal_ext_s),
+            preamble_us=192.0 if dsss else 20.0,
+            symbol_us=0.0 if dsss else 4.0,
+            service_tail_bits=0 if dsss else 22,
+            ack_rate_mbit_s=1.0 if dsss else 6.0,
+            cw_min=ph.cw_min,
+            cw_max=ph.cw_max,
+            retry_limit=retry_limit,
+            backoff=backoff,
+        )
+
+    @classmethod
     def ideal(cls, retry_limit: int = 7) -> MacTiming:
         """No MAC overhead at all: airtime = ``8·len / rate`` (for an ideal channel)."""
         return cls(
