@@ -177,7 +177,7 @@ def test_rtt_and_loss_follow_the_channel_at_three_distances(backends):
         assert b.links.array("per")[0, 1] == pytest.approx(per, abs=0.02)
         loss_pred, air_ms = _predict_ping(per, rate, 1)
         r = ping(b.fleet, "bs1", drone, 400, 0.005)
-        # mean over the retries' delay distribution, without the top 1 % (host scheduling stalls, not the medium)
+        # mean of the retries' delay distribution without the top 1 % (host scheduling stalls, not the medium)
         rtts = np.sort(np.asarray(r["rtts_ms"], float))
         rtt = float(np.mean(rtts[: max(1, int(len(rtts) * 0.99))])) - (base_rtt - base_air)
         results.append((d, per, rate, loss_pred, r["loss"], air_ms, rtt))
