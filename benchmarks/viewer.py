@@ -25,20 +25,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from flight import scenario
 from skyemu.scenario import from_dict
 from skyemu.sim import Simulation
-from skyemu.viewer.server import free_port
-
-CHROMIUM = "/usr/bin/chromium"
-ARGS = [
-    "--no-sandbox",
-    "--disable-gpu",
-    "--use-gl=angle",
-    "--use-angle=swiftshader",
-    "--enable-unsafe-swiftshader",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--no-first-run",
-]
+from skyemu.viewer.server import CHROMIUM, free_port
+from skyemu.viewer.server import HEADLESS_CHROMIUM_ARGS as ARGS
 
 
 class Client:

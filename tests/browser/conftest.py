@@ -11,18 +11,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-CHROMIUM = "/usr/bin/chromium"
-CHROMIUM_ARGS = [
-    "--no-sandbox",
-    "--disable-gpu",
-    "--use-gl=angle",
-    "--use-angle=swiftshader",
-    "--enable-unsafe-swiftshader",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--no-first-run",
-]
+from skyemu.viewer.server import CHROMIUM
+from skyemu.viewer.server import HEADLESS_CHROMIUM_ARGS as CHROMIUM_ARGS
+
 VIEWPORT = {"width": 1280, "height": 800}
 SCENE_CLIP = {"x": 0, "y": 160, "width": 860, "height": 640}  # the 3-D canvas left of the panel
 

@@ -121,6 +121,16 @@ class Transport(ABC):
                 raise ValueError(f"no node named {node!r}; nodes: {', '.join(self.names)}") from None
             return self._name_index[node]
 
+    def endpoints(self, src: Address, dst: Address) -> tuple[int, int]:
+        """Node indices of a datagram's source and destination; ValueError for a non-node source or a
+        datagram to itself (what every implementation of :meth:`send` checks first)."""
+        s, d = self.index(src), self.index(dst)
+        if s < 0:
+            raise ValueError("the source must be a node")
+        if d == s:
+            raise ValueError(f"{self.names[s]} cannot send to itself")
+        return s, d
+
     def is_station(self, node: int) -> bool:
         """Whether node index ``node`` is a base station."""
         return node >= self.n_vehicles

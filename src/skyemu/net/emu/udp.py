@@ -188,11 +188,7 @@ class UdpTransport(Transport):
         self, src: Address, dst: Address, payload: Any, *, port: int = 0, size_bytes: int | None = None
     ) -> int:
         """Send now (``size_bytes`` is ignored: the real size is what goes on the wire)."""
-        s, d = self.index(src), self.index(dst)
-        if s < 0:
-            raise ValueError("the source must be a node")
-        if d == s:
-            raise ValueError(f"{self.names[s]} cannot send to itself")
+        s, d = self.endpoints(src, dst)
         if d == GATEWAY:
             g = self.gateway(s)
             if g is None or g < 0:

@@ -407,11 +407,7 @@ class SimNetwork(Transport):
         self, src: Address, dst: Address, payload: Any, *, port: int = 0, size_bytes: int | None = None
     ) -> int:
         """Send a datagram now; returns its id. Loss is recorded (event ``message_lost``), never raised."""
-        s, d = self.index(src), self.index(dst)
-        if s < 0:
-            raise ValueError("the source must be a node")
-        if d == s:
-            raise ValueError(f"{self.names[s]} cannot send to itself")
+        s, d = self.endpoints(src, dst)
         n = self.n_vehicles
         size = (len(encode(payload)) if size_bytes is None else int(size_bytes)) + self.p.header_bytes
         self._mid += 1
