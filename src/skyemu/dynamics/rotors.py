@@ -14,6 +14,12 @@ Aerodynamics, in the body frame with the air-relative velocity v_b = Rᵀ(v − 
 
 The wrench goes to MuJoCo's ``xfrc_applied`` (world frame, at the centre of mass); gravity, contacts and the
 gyroscopic term come from MuJoCo.
+
+A *parked* drone (no thrust asked, every rotor slower than :data:`W_PARK`, ground speed below :data:`V_PARK`
+and body rate below :data:`W_BODY_PARK`) gets its rotors stopped and an exactly zero wrench: the residual
+forces (≈ 1e-5 N of a spinning-down rotor, drag at the 1e-5 m/s contact jitter, the wind's drag that the
+pad's friction holds) are far below anything that moves it, and an exact zero lets MuJoCo put the resting
+drone to sleep (its contacts then cost nothing; any non-zero wrench — the first thrust — wakes it).
 """
 
 from __future__ import annotations
@@ -41,6 +47,10 @@ from skyemu.model.arrays import (
     TAU_DOWN,
     TAU_MOTOR,
 )
+
+W_PARK = 1.0  #: rad/s, rotors slower than this on a drone asking no thrust are stopped (parked)
+V_PARK = 1e-2  #: m/s, ground speed below which a drone with stopped rotors is parked
+W_BODY_PARK = 1e-2  #: rad/s, body rate below which a drone with stopped rotors is parked
 
 
 @nb.njit(cache=True)
@@ -132,3 +142,26 @@ def rotor_forces(
         xfrc[i, 3] = r00 * bx + r01 * by + r02 * bz
         xfrc[i, 4] = r10 * bx + r11 * by + r12 * bz
         xfrc[i, 5] = r20 * bx + r21 * by + r22 * bz
+        if _parked_rotors(thrust_sp, omega_rotor, i, nr) and _at_rest(vel, omega_b, i):
+            for k in range(nr):
+                omega_rotor[i, k] = 0.0
+                thrust_out[i, k] = 0.0
+            for c in range(6):
+                xfrc[i, c] = 0.0
+
+
+@nb.njit(cache=True, inline="always")
+def _parked_rotors(thrust_sp: np.ndarray, omega_rotor: np.ndarray, i: int, nr: int) -> bool:
+    """True when drone ``i`` asks no thrust and every rotor turns slower than :data:`W_PARK`."""
+    for k in range(nr):
+        if thrust_sp[i, k] > 0.0 or omega_rotor[i, k] >= W_PARK:
+            return False
+    return True
+
+
+@nb.njit(cache=True, inline="always")
+def _at_rest(vel: np.ndarray, omega_b: np.ndarray, i: int) -> bool:
+    """True when drone ``i`` moves slower than :data:`V_PARK` and turns slower than :data:`W_BODY_PARK`."""
+    v2 = vel[i, 0] ** 2 + vel[i, 1] ** 2 + vel[i, 2] ** 2
+    w2 = omega_b[i, 0] ** 2 + omega_b[i, 1] ** 2 + omega_b[i, 2] ** 2
+    return v2 < V_PARK * V_PARK and w2 < W_BODY_PARK * W_BODY_PARK

@@ -181,6 +181,10 @@ def compile_world(scn: Scenario) -> WorldModel:
     spec.modelname = scn.name
     spec.option.timestep = ph.timestep
     spec.option.gravity = [0.0, 0.0, -ph.gravity]
+    # Island sleeping (MuJoCo ≥ 3.4): static geoms' poses are computed once instead of every step, and
+    # resting bodies (parked drones, packages) leave the pipeline and their contacts vanish until something
+    # wakes them (a non-zero wrench, a qpos write, an awake contact, an active weld). See docs/performance.md.
+    spec.option.enableflags |= int(mujoco.mjtEnableBit.mjENBL_SLEEP)
     spec.stat.extent = max(w.size)
     kinds: list[int] = []
     owners: list[int] = []

@@ -6,6 +6,10 @@ speed) is a collision, counted once per onset of contact with that other body (e
 as its own party: the ground, a building, a tree's trunk or crown); a drone that bounces or
 scrapes along the same body re-triggers only after :data:`REARM_S` s without touching it, so one crash is
 one event.
+
+A drone that MuJoCo has put to sleep (it rests on something: see :mod:`skyemu.model.world`) has no contacts
+in ``MjData`` while it sleeps; it counts as in contact, and its collision pairs stay active, as they were
+when it fell asleep.
 """
 
 from __future__ import annotations
@@ -13,6 +17,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
+import mujoco
 import numpy as np
 
 from skyemu.model.world import GeomKind
@@ -37,6 +42,8 @@ class ContactMonitor:
         self.owner = m.geom_vehicle
         self.body = state.model.mj.geom_bodyid
         self.nd = m.n_drones
+        b0 = max(m.drone_body0, 0)
+        self._awake = state.data.body_awake[b0 : b0 + self.nd]  # view: MjData.body_awake of the drones
         self.in_contact = np.zeros(self.nd, dtype=np.bool_)
         self.active: set[tuple[int, int]] = set()  # (drone, other body) pairs in collision
         self.last_touch: dict[tuple[int, int], float] = {}  # pair -> last time seen in contact
@@ -52,16 +59,21 @@ class ContactMonitor:
     def _scan(self, t: float) -> None:
         d = self.state.data
         n = d.ncon
-        self.in_contact[:] = False
+        asleep = self._awake == int(mujoco.mjtSleepState.mjS_ASLEEP)
+        self.in_contact[:] = asleep
+        if asleep.any():  # sleeping drones keep their pairs (their contacts are not computed while asleep)
+            now = {key for key in self.active if asleep[key[0]]}
+        else:
+            now = set()
         if n == 0:
-            self.active.clear()
+            self.active = now
             return
         g = d.contact.geom[:n]
         kinds = self.kind[g]
         is_drone = kinds == GeomKind.DRONE
         rows = np.nonzero(is_drone.any(axis=1))[0]
         if rows.size == 0:
-            self.active.clear()
+            self.active = now
             return
         # orient every row so column 0 is a drone geom
         swap = ~is_drone[rows, 0]
@@ -77,7 +89,6 @@ class ContactMonitor:
         v_other[od] = vel[other_owner[od]]
         rel = np.linalg.norm(vel[drone] - v_other, axis=1)  # relative speed just before this contact
         soft = np.isin(other_kind, (GeomKind.GROUND, GeomKind.PAD)) & (rel < LANDING_SPEED)
-        now: set[tuple[int, int]] = set()
         hits = np.nonzero(~soft)[0]
         for r in hits:
             key = (int(drone[r]), self._party(int(g[r, 1])))
