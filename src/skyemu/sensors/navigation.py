@@ -312,8 +312,7 @@ class NavigationExtension(Extension):
                 fn()
 
     def _acc_w(self) -> np.ndarray:
-        nd = self.sim.model.n_drones
-        return self.sim.state.data.qacc[: 6 * nd].reshape(nd, 6)[:, 0:3]
+        return self.sim.state.acc_w()  # qacc, with sleeping (resting) drones at 0
 
     def _imu(self) -> None:
         st = self.sim.state

@@ -17,7 +17,6 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-import mujoco
 import numpy as np
 
 from skyemu.model.world import GeomKind
@@ -42,8 +41,6 @@ class ContactMonitor:
         self.owner = m.geom_vehicle
         self.body = state.model.mj.geom_bodyid
         self.nd = m.n_drones
-        b0 = max(m.drone_body0, 0)
-        self._awake = state.data.body_awake[b0 : b0 + self.nd]  # view: MjData.body_awake of the drones
         self.in_contact = np.zeros(self.nd, dtype=np.bool_)
         self.active: set[tuple[int, int]] = set()  # (drone, other body) pairs in collision
         self.last_touch: dict[tuple[int, int], float] = {}  # pair -> last time seen in contact
@@ -59,7 +56,7 @@ class ContactMonitor:
     def _scan(self, t: float) -> None:
         d = self.state.data
         n = d.ncon
-        asleep = self._awake == int(mujoco.mjtSleepState.mjS_ASLEEP)
+        asleep = self.state.asleep()
         self.in_contact[:] = asleep
         if asleep.any():  # sleeping drones keep their pairs (their contacts are not computed while asleep)
             now = {key for key in self.active if asleep[key[0]]}

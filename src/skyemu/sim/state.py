@@ -58,6 +58,7 @@ class WorldState:
         self.omega_b = qvel[:, 3:6]
         b0 = model.drone_body0 if nd else 1
         self.xfrc = d.xfrc_applied[b0 : b0 + nd]
+        self.body_awake = d.body_awake[b0 : b0 + nd]  #: (D,) view: MuJoCo sleep state (mjtSleepState)
         self.target = np.zeros((n, 10))
         self.target[:, 0:3] = model.spawn_pos_w
         self.target[:, 6] = model.spawn_yaw
@@ -91,6 +92,20 @@ class WorldState:
         self.car_energy_used_j = np.zeros(nc)
         self.car_power_watt = np.zeros(nc)
         mujoco.mj_forward(mj, d)
+
+    def asleep(self) -> np.ndarray:
+        """(D,) bool: drones MuJoCo has put to sleep (at rest on something; see :mod:`skyemu.model.world`)."""
+        return self.body_awake == int(mujoco.mjtSleepState.mjS_ASLEEP)
+
+    def acc_w(self) -> np.ndarray:
+        """(D, 3) linear acceleration of each drone's centre of mass, m/s² world (a new array).
+
+        MuJoCo's ``qacc``, except for sleeping drones: they do not move, and MuJoCo leaves their ``qacc`` at
+        the unconstrained value (free fall, the contact force is not computed while asleep)."""
+        nd = self.model.n_drones
+        acc = self.data.qacc[: 6 * nd].reshape(nd, 6)[:, 0:3].copy()
+        acc[self.asleep()] = 0.0
+        return acc
 
     @property
     def power_w(self) -> np.ndarray:
