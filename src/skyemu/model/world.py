@@ -24,6 +24,7 @@ import mujoco
 import numpy as np
 
 from skyemu.model.airframe import Airframe, BatteryParams, airframe, battery_params
+from skyemu.model.cache import cached_compile
 from skyemu.scenario.city import Street, generate_city
 from skyemu.scenario.fleet import VehicleSpec, fleet
 from skyemu.scenario.schema import (
@@ -173,8 +174,19 @@ class WorldModel:
 
 
 def compile_world(scn: Scenario) -> WorldModel:
-    """Build the MuJoCo model of a resolved scenario and the constant per-vehicle parameters."""
+    """Build the MuJoCo model of a resolved scenario and the constant per-vehicle parameters.
+
+    Large worlds (≥ :data:`skyemu.model.cache.MIN_BODIES` bodies) come from the compiled-world cache when the
+    same scenario was compiled before by the same code (:mod:`skyemu.model.cache`)."""
     assert scn.world is not None and scn.spawn is not None, "resolve the scenario first (skyemu.load)"
+    vehicles = fleet(scn)
+    n_drones = sum(v.kind == "drone" for v in vehicles)
+    n_bodies = len(vehicles) + _package_pool(scn, n_drones)
+    return cached_compile(scn, n_bodies, lambda: _compile(scn))
+
+
+def _compile(scn: Scenario) -> WorldModel:
+    """:func:`compile_world` without the cache."""
     w = scn.world
     ph = scn.physics
     spec = mujoco.MjSpec()
