@@ -1,18 +1,25 @@
 """Flight throughput: N drones flying circles over the procedural city, 250 Hz physics and control.
 
-Prints a JSON list, one object per N: ``name``, ``n``, ``drone_steps_per_s``, ``rtf`` (simulated seconds
-per wall second), plus ``wall_s`` and ``sim_s``. Each configuration is run ``--repeat`` times (default 3)
-and the median is reported. Usage: ``python benchmarks/flight.py [--n 1,10,100,1000,10000] [--seconds S]``
-(N = 10 000 compiles in about a minute and flies 0.5 simulated s per run by default).
+Prints a JSON list, one object per N: ``name``, ``n``, ``drone_steps_per_s``, ``us_per_drone_step``, ``rtf``
+(simulated seconds per wall second), plus ``wall_s``, ``sim_s`` and ``compile_s`` (median world compile: the
+first compile of a large fleet is slow — MuJoCo's model building is quadratic, ≈ 250 s at N = 10 000 —
+later ones load the compiled-world cache, :mod:`skyemu.model.cache`). Each configuration is run
+``--repeat`` times (default 3) and the median is reported. ``--profile`` adds ``profile``: µs per tick of
+every stage and of MuJoCo's own timers (``mj_*``) in one extra run. Usage:
+``python benchmarks/flight.py [--n 1,100,1000,10000] [--seconds S] [--profile]``
+(N = 10 000 flies 0.5 simulated s per run by default).
 """
 
 from __future__ import annotations
 
 import argparse
+import collections
 import json
 import math
 import statistics
 import time
+
+import mujoco
 
 from skyemu.scenario import from_dict
 from skyemu.sim import Simulation
@@ -58,17 +65,56 @@ def scenario(n: int) -> dict:
     }
 
 
-def measure(n: int, sim_seconds: float) -> tuple[float, float]:
-    """(wall seconds, simulated seconds) of a run after a 1 s warm-up (JIT, climb start)."""
+def measure(n: int, sim_seconds: float) -> tuple[float, float, float]:
+    """(wall seconds, simulated seconds, compile seconds) of a run after a 1 s warm-up (JIT, climb start)."""
     scn, _ = from_dict(scenario(n))
+    t0 = time.perf_counter()
     sim = Simulation(scn, record=False)
+    compile_s = time.perf_counter() - t0
     sim.step(int(1.0 / sim.dt))
     steps = round(sim_seconds / sim.dt)
     t0 = time.perf_counter()
     sim.step(steps)
     wall = time.perf_counter() - t0
     sim.close()
-    return wall, steps * sim.dt
+    return wall, steps * sim.dt, compile_s
+
+
+#: MuJoCo timers reported by --profile (µs per physics step)
+MJ_TIMERS = {
+    "mj_step": mujoco.mjtTimer.mjTIMER_STEP,
+    "mj_kinematics": mujoco.mjtTimer.mjTIMER_POS_KINEMATICS,
+    "mj_collision": mujoco.mjtTimer.mjTIMER_POS_COLLISION,
+    "mj_broadphase": mujoco.mjtTimer.mjTIMER_COL_BROAD,
+    "mj_narrowphase": mujoco.mjtTimer.mjTIMER_COL_NARROW,
+    "mj_velocity": mujoco.mjtTimer.mjTIMER_VELOCITY,
+    "mj_constraint": mujoco.mjtTimer.mjTIMER_CONSTRAINT,
+    "mj_advance": mujoco.mjtTimer.mjTIMER_ADVANCE,
+}
+
+
+def profile(n: int, sim_seconds: float) -> dict[str, float]:
+    """µs per tick of every stage (timed one by one) and of MuJoCo's timers, after a 1 s warm-up."""
+    scn, _ = from_dict(scenario(n))
+    sim = Simulation(scn, record=False)
+    sim.step(int(1.0 / sim.dt))
+    d = sim.state.data
+    for t in d.timer:
+        t.duration, t.number = 0.0, 0
+    steps = round(sim_seconds / sim.dt)
+    acc: collections.Counter[str] = collections.Counter()
+    for _ in range(steps):
+        k = sim.k
+        for s in sim.stages:
+            if k % s.every == 0:
+                t0 = time.perf_counter()
+                s.fn()
+                acc[s.name] += time.perf_counter() - t0
+        sim.k = k + 1
+    out = {name: round(v / steps * 1e6, 2) for name, v in acc.items()}
+    out.update({name: round(d.timer[int(t)].duration / steps * 1e6, 2) for name, t in MJ_TIMERS.items()})
+    sim.close()
+    return out
 
 
 def main() -> None:
@@ -76,6 +122,7 @@ def main() -> None:
     ap.add_argument("--n", default="1,10,100,1000", help="comma-separated fleet sizes, e.g. 1,100,10000")
     ap.add_argument("--seconds", type=float, default=None, help="simulated seconds per run")
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--profile", action="store_true", help="add µs per tick per stage")
     a = ap.parse_args()
     out = []
     for n in (int(x) for x in a.n.split(",")):
@@ -83,17 +130,20 @@ def main() -> None:
         runs = [measure(n, secs) for _ in range(a.repeat)]
         wall = statistics.median(r[0] for r in runs)
         sim_s = runs[0][1]
-        out.append(
-            {
-                "name": "flight_circles_city_250hz",
-                "n": n,
-                "drone_steps_per_s": round(n * sim_s / 0.004 / wall),
-                "rtf": round(sim_s / wall, 2),
-                "wall_s": round(wall, 3),
-                "sim_s": sim_s,
-                "repeat": a.repeat,
-            }
-        )
+        row = {
+            "name": "flight_circles_city_250hz",
+            "n": n,
+            "drone_steps_per_s": round(n * sim_s / 0.004 / wall),
+            "us_per_drone_step": round(wall / (n * sim_s / 0.004) * 1e6, 3),
+            "rtf": round(sim_s / wall, 2),
+            "wall_s": round(wall, 3),
+            "sim_s": sim_s,
+            "compile_s": round(statistics.median(r[2] for r in runs), 2),
+            "repeat": a.repeat,
+        }
+        if a.profile:
+            row["profile"] = profile(n, secs)
+        out.append(row)
     print(json.dumps(out, indent=1))
 
 

@@ -17,7 +17,13 @@ def _scn(moves_a, moves_b=None, trees=(), buildings=()):
         {"group": "B", "moves": moves_b or [{"do": "wait", "duration": 1}]},
     ]
     scn = make_scenario(
-        world={"size": [300, 300], "origin": [-150, -150], "pads": pads, "trees": list(trees), "buildings": list(buildings)},
+        world={
+            "size": [300, 300],
+            "origin": [-150, -150],
+            "pads": pads,
+            "trees": list(trees),
+            "buildings": list(buildings),
+        },
         duration=20,
     )
     data = scn.model_dump(mode="json", exclude_none=True)

@@ -153,7 +153,7 @@ def rotor_forces(
 @nb.njit(cache=True, inline="always")
 def _parked_rotors(thrust_sp: np.ndarray, omega_rotor: np.ndarray, i: int, nr: int) -> bool:
     """True when drone ``i`` asks no thrust and every rotor turns slower than :data:`W_PARK`."""
-    for k in range(nr):
+    for k in range(nr):  # noqa: SIM110  (a plain loop compiles to the fastest numba code)
         if thrust_sp[i, k] > 0.0 or omega_rotor[i, k] >= W_PARK:
             return False
     return True

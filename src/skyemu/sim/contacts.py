@@ -58,10 +58,8 @@ class ContactMonitor:
         n = d.ncon
         asleep = self.state.asleep()
         self.in_contact[:] = asleep
-        if asleep.any():  # sleeping drones keep their pairs (their contacts are not computed while asleep)
-            now = {key for key in self.active if asleep[key[0]]}
-        else:
-            now = set()
+        # sleeping drones keep their pairs (their contacts are not computed while asleep)
+        now = {key for key in self.active if asleep[key[0]]} if asleep.any() else set()
         if n == 0:
             self.active = now
             return
