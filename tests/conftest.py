@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import atexit
 import copy
+import os
+import shutil
+import tempfile
 from pathlib import Path
 
 import pytest
@@ -11,6 +15,12 @@ from skyemu.scenario import from_dict
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "scenarios"
+
+# the compiled-world cache of large fleets (skyemu.model.cache) goes to a folder of this test session only
+if "SKYEMU_WORLD_CACHE" not in os.environ:
+    _WORLDS = tempfile.mkdtemp(prefix="skyemu-test-worlds-")
+    os.environ["SKYEMU_WORLD_CACHE"] = _WORLDS
+    atexit.register(shutil.rmtree, _WORLDS, ignore_errors=True)
 
 DRONE = {
     "prefabName": "prefabDrone1CameraLidar",

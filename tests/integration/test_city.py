@@ -31,9 +31,14 @@ def test_city_scenario_starts_at_scale(tmp_path: Path) -> None:
     assert len(m.packages) == 1000
     summary = sim.run()
     d = sim.state.data
+    # every drone rests on its pad: asleep there (MuJoCo computes no contacts for it), in contact either way
+    assert sim.state.asleep().all() and sim.contacts.in_contact.all()
+    # the arena holds every drone's pad contacts awake too (four corners or more each)
+    m.mj.opt.enableflags &= ~int(mujoco.mjtEnableBit.mjENBL_SLEEP)
+    sim.step(5)
     for w in (mujoco.mjtWarning.mjWARN_CNSTRFULL, mujoco.mjtWarning.mjWARN_CONTACTFULL):
         assert d.warning[int(w)].number == 0
-    assert d.ncon >= 4 * m.n_drones  # every drone rests on its pad (four corners or more)
+    assert d.ncon >= 4 * m.n_drones
     pads = np.array([m.pads[v.pad].top_w for v in m.vehicles[: m.n_drones]])
     bottom = sim.state.pos_w[: m.n_drones, 2] - np.array([af.half_size[2] for af in m.airframes])
     np.testing.assert_allclose(bottom, pads[:, 2], atol=0.01)
