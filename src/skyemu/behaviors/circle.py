@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import numba as nb
 import numpy as np
 
 from skyemu.behaviors.base import Behavior
@@ -52,23 +53,63 @@ class CircleTarget(Behavior):
     def update(self, t: float, dt: float) -> None:
         if self.t0 is None:
             self.t0 = t
-        tr = t - self.t0
-        v_new = np.minimum(self.v + self.a_ramp * dt, self.p.speed)
-        a_t = (v_new - self.v) / dt if dt > 0 else np.zeros_like(self.v)
-        self.theta += 0.5 * (self.v + v_new) / self.r * dt
-        self.v = v_new
-        th = self.theta
-        tg = self.sim.state.target
-        c, s = np.cos(th), np.sin(th)
-        tg[self.idx, 0] = self.center[:, 0] + self.r * c
-        tg[self.idx, 1] = self.center[:, 1] + self.r * s
-        climb = np.minimum(self.p.altitude, CLIMB_RATE * tr)
-        tg[self.idx, 2] = self.start_pos[:, 2] + climb
-        tg[self.idx, 3] = -self.v * s
-        tg[self.idx, 4] = self.v * c
-        tg[self.idx, 5] = np.where(climb < self.p.altitude, CLIMB_RATE, 0.0)
-        ac = self.v * self.v / self.r  # centripetal, m/s²
-        tg[self.idx, 7] = -ac * c - a_t * s  # feed-forward acceleration, m/s²
-        tg[self.idx, 8] = -ac * s + a_t * c
-        tg[self.idx, 9] = 0.0
-        tg[self.idx, 6] = th + np.pi / 2  # face along the circle
+        climb = min(self.p.altitude, CLIMB_RATE * (t - self.t0))
+        _circle_step(
+            self.idx,
+            self.center,
+            self.r,
+            self.theta,
+            self.v,
+            self.a_ramp,
+            self.start_pos,
+            float(self.p.speed),
+            float(dt),
+            float(climb),
+            CLIMB_RATE if climb < self.p.altitude else 0.0,
+            self.sim.state.target,
+        )
+
+
+@nb.njit(cache=True)
+def _circle_step(
+    idx: np.ndarray,
+    center: np.ndarray,
+    r: np.ndarray,
+    theta: np.ndarray,
+    v: np.ndarray,
+    a_ramp: np.ndarray,
+    start: np.ndarray,
+    speed: float,
+    dt: float,
+    climb: float,
+    climb_rate: float,
+    tg: np.ndarray,
+) -> None:
+    """Advance every circle by ``dt`` s and write its target rows (one compiled call: no NumPy temporaries
+    per behaviour tick, which cost ~40 µs for a group of one).
+
+    Args:
+        idx: (K,) vehicle rows of the group. center (K, 2) m, r (K,) m: circles. theta (K,) rad, v (K,) m/s:
+            phase and target speed (updated). a_ramp (K,) m/s²: speed ramp. start (K, 3) m: start points.
+        speed: m/s cruise. climb: m above the start now; climb_rate: its rate, m/s. tg: (N, 10) targets.
+    """
+    for j in range(idx.shape[0]):
+        i = idx[j]
+        v0 = v[j]
+        v1 = min(v0 + a_ramp[j] * dt, speed)
+        a_t = (v1 - v0) / dt if dt > 0 else 0.0
+        th = theta[j] + 0.5 * (v0 + v1) / r[j] * dt
+        theta[j] = th
+        v[j] = v1
+        c, s = math.cos(th), math.sin(th)
+        tg[i, 0] = center[j, 0] + r[j] * c
+        tg[i, 1] = center[j, 1] + r[j] * s
+        tg[i, 2] = start[j, 2] + climb
+        tg[i, 3] = -v1 * s
+        tg[i, 4] = v1 * c
+        tg[i, 5] = climb_rate
+        ac = v1 * v1 / r[j]  # centripetal, m/s²
+        tg[i, 7] = -ac * c - a_t * s  # feed-forward acceleration, m/s²
+        tg[i, 8] = -ac * s + a_t * c
+        tg[i, 9] = 0.0
+        tg[i, 6] = th + math.pi / 2  # face along the circle
