@@ -6,6 +6,7 @@ from collections import defaultdict
 
 import numpy as np
 
+from skyemu.sim.fastbook import track
 from skyemu.sim.state import WorldState
 
 
@@ -41,11 +42,10 @@ class Ledger:
 
     def track(self) -> None:
         """Accumulate distance and maximum speed (call at a fixed rate)."""
-        pos = self.state.all_pos_w()
-        self.distance_m += np.linalg.norm(pos - self._prev, axis=1)
-        self._prev = pos
-        speed = np.linalg.norm(self.state.all_vel_w(), axis=1)
-        np.maximum(self.max_speed, speed, out=self.max_speed)
+        st = self.state
+        track(st.pos_w, st.vel_w, 0, self._prev, self.distance_m, self.max_speed)
+        if len(st.car_pos_w):
+            track(st.car_pos_w, st.car_vel_w, st.model.n_drones, self._prev, self.distance_m, self.max_speed)
 
     def finish(self, t: float) -> None:
         """Book the open task of every vehicle up to ``t``."""

@@ -62,6 +62,7 @@ from skyemu.sim.clock import Pacer
 from skyemu.sim.contacts import ContactMonitor
 from skyemu.sim.durable import atomic_write_json
 from skyemu.sim.extensions import Extension, factories
+from skyemu.sim.fastbook import arm
 from skyemu.sim.ground import GroundVehicles
 from skyemu.sim.guard import FiniteGuard, run_status, validate_overrides
 from skyemu.sim.ledger import Ledger
@@ -361,11 +362,20 @@ class Simulation:
         nd = self.model.n_drones
         if nd == 0:
             return
-        far = np.linalg.norm(st.target[:nd, 0:3] - st.pos_w, axis=1) > ARM_DISTANCE
-        slow = np.linalg.norm(st.vel_w, axis=1) < REST_SPEED
-        resting = self.contacts.in_contact & slow & ~far
-        alive = ~self._cut_reported & (st.soc > st.B[:, B_CUTOFF_SOC])
-        st.armed[:] = st.controlled & alive & ~resting
+        arm(
+            st.target,
+            st.pos_w,
+            st.vel_w,
+            self.contacts.in_contact,
+            st.soc,
+            st.B,
+            B_CUTOFF_SOC,
+            self._cut_reported,
+            st.controlled,
+            ARM_DISTANCE,
+            REST_SPEED,
+            st.armed,
+        )
 
     _arming = _stage_arming
 
