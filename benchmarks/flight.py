@@ -1,6 +1,7 @@
 """Flight throughput: N drones flying circles over the procedural city, 250 Hz physics and control.
 
-Prints a JSON list, one object per N: ``name``, ``n``, ``drone_steps_per_s``, ``us_per_drone_step``, ``rtf``
+Prints a JSON list, one object per N: ``name``, ``n``, ``drone_steps_per_s``, ``us_per_drone_step`` (wall;
+``cpu_us_per_drone_step``: this process's CPU time, steadier on a shared machine), ``rtf``
 (simulated seconds per wall second), plus ``wall_s``, ``sim_s`` and ``compile_s`` (median world compile: the
 first compile of a large fleet is slow — MuJoCo's model building is quadratic, ≈ 250 s at N = 10 000 —
 later ones load the compiled-world cache, :mod:`skyemu.model.cache`). Each configuration is run
@@ -65,19 +66,19 @@ def scenario(n: int) -> dict:
     }
 
 
-def measure(n: int, sim_seconds: float) -> tuple[float, float, float]:
-    """(wall seconds, simulated seconds, compile seconds) of a run after a 1 s warm-up (JIT, climb start)."""
+def measure(n: int, sim_seconds: float) -> tuple[float, float, float, float]:
+    """(wall s, simulated s, compile s, CPU s of this process) of a run after a 1 s warm-up (JIT, climb)."""
     scn, _ = from_dict(scenario(n))
     t0 = time.perf_counter()
     sim = Simulation(scn, record=False)
     compile_s = time.perf_counter() - t0
     sim.step(int(1.0 / sim.dt))
     steps = round(sim_seconds / sim.dt)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     sim.step(steps)
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     sim.close()
-    return wall, steps * sim.dt, compile_s
+    return wall, steps * sim.dt, compile_s, cpu
 
 
 #: MuJoCo timers reported by --profile (µs per physics step)
@@ -129,12 +130,14 @@ def main() -> None:
         secs = a.seconds or (20.0 if n <= 10 else 10.0 if n <= 100 else 2.0 if n <= 1000 else 0.5)
         runs = [measure(n, secs) for _ in range(a.repeat)]
         wall = statistics.median(r[0] for r in runs)
+        cpu = statistics.median(r[3] for r in runs)
         sim_s = runs[0][1]
         row = {
             "name": "flight_circles_city_250hz",
             "n": n,
             "drone_steps_per_s": round(n * sim_s / 0.004 / wall),
             "us_per_drone_step": round(wall / (n * sim_s / 0.004) * 1e6, 3),
+            "cpu_us_per_drone_step": round(cpu / (n * sim_s / 0.004) * 1e6, 3),
             "rtf": round(sim_s / wall, 2),
             "wall_s": round(wall, 3),
             "sim_s": sim_s,
