@@ -301,8 +301,12 @@ def test_over_the_simulated_radio_out_of_coverage_triggers_rtl(run):
     assert 250.0 < x_turn - sim.model.spawn_pos_w[0, 0] < 480.0
     c.pump(120.0, lambda: not v.armed)
     assert not v.armed and np.linalg.norm(sim.state.pos_w[0, 0:2] - sim.model.spawn_pos_w[0, 0:2]) < 0.5
-    net = sim.network.net.stats()
-    log = sim.network.net.message_log()
+    from skyemu.net.simnet.extension import NetworkExtension
+
+    network = sim.extension(NetworkExtension)
+    assert network is not None
+    net = network.net.stats()
+    log = network.net.message_log()
     mav = [k for k, p in enumerate(log["port"]) if p == 14540]
     lost = [k for k in mav if log["lost_reason"][k]]
     delays = [log["recv_t"][k] - log["sent_t"][k] for k in mav if not log["lost_reason"][k]]

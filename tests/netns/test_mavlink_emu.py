@@ -43,8 +43,12 @@ def test_gcs_in_the_base_station_flies_a_drone_out_of_coverage_and_rtl_brings_it
         finally:
             sim.close()
 
-    emu = sim.network.emu
-    bs = emu.fleet.nodes[emu.n_vehicles + sim.network.station_names.index("BaseStation")]
+    from skyemu.net.simnet.extension import NetworkExtension
+
+    network = sim.extension(NetworkExtension)
+    assert network is not None and network.emu is not None and network.emu.fleet is not None
+    emu = network.emu
+    bs = emu.fleet.nodes[emu.n_vehicles + network.station_names.index("BaseStation")]
 
     def make(_ns: str) -> socket.socket:
         s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)

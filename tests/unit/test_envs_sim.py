@@ -13,6 +13,7 @@ import skyemu.envs
 from skyemu.envs.delivery import DeliveryEnv
 from skyemu.envs.simdrive import SIM_MODES
 from skyemu.envs.waypoints import WaypointsEnv
+from skyemu.ext.contracts import TrafficView
 
 
 @pytest.mark.parametrize("mode", SIM_MODES)
@@ -110,8 +111,8 @@ def test_delivery_scripted_pilot_delivers_and_radio_is_observed() -> None:
     assert ok.any() and np.ptp((rssi - snr)[ok]) < 0.5
     assert np.all((pdr >= 0) & (pdr <= 1))
     # the network was live: status reports were sent and most arrived
-    net = env.drive.sim.network.net
-    assert net.sent[: env.drive.nd].min() > 50 and 0.2 < env.drive.pdr.mean() <= 1.0
+    net = env.drive.sim.extension(TrafficView)
+    assert net is not None and net.sent[: env.drive.nd].min() > 50 and 0.2 < env.drive.pdr.mean() <= 1.0
     env.close()
 
 

@@ -20,6 +20,7 @@ import numpy as np
 
 from skyemu.control.multirotor import K_POS_XY, K_POS_Z, MAX_RATE_RP
 from skyemu.envs._kernels import attitude_command, ctbr_command, kinematic_obs, rotor_command
+from skyemu.ext.contracts import RadioView, TrafficView
 from skyemu.model.arrays import B_CUTOFF_SOC, MAX_SPEED, MAX_THRUST, MAX_TILT, MAX_YAW_RATE
 from skyemu.model.world import WorldModel, compile_world
 from skyemu.scenario.schema import Scenario
@@ -232,7 +233,7 @@ class SimDrive:
 
     def radio(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
         """(rssi dBm (D,), snr dB (D,), serving station (D,) −1 none, recent PDR (D,), stations M)."""
-        net = getattr(self.sim, "network", None)
+        net = self.sim.extension(RadioView) if self.sim is not None else None
         nd = self.nd
         if net is None:
             return (
@@ -242,11 +243,10 @@ class SimDrive:
                 np.zeros(nd),
                 0,
             )
-        sn = net.net
-        rssi = np.clip(np.nan_to_num(sn.rssi_dbm[:nd], neginf=RSSI_FLOOR_DBM), RSSI_FLOOR_DBM, 0.0)
-        snr = np.clip(np.nan_to_num(sn.snr_db[:nd], neginf=SNR_RANGE_DB[0]), *SNR_RANGE_DB)
-        serving = np.where(sn.connected[:nd], sn.serving[:nd], -1)
-        return rssi, snr, serving, self.pdr.copy(), int(sn.n_stations)
+        rssi = np.clip(np.nan_to_num(net.rssi_dbm[:nd], neginf=RSSI_FLOOR_DBM), RSSI_FLOOR_DBM, 0.0)
+        snr = np.clip(np.nan_to_num(net.snr_db[:nd], neginf=SNR_RANGE_DB[0]), *SNR_RANGE_DB)
+        serving = np.where(net.connected[:nd], net.serving[:nd], -1)
+        return rssi, snr, serving, self.pdr.copy(), len(net.coverage_radius_m)
 
     def stations(self) -> int:
         """Number of base stations of the scenario."""
@@ -254,10 +254,10 @@ class SimDrive:
         return 0 if w is None else len(w.baseStations)
 
     def _net_counts(self) -> tuple[np.ndarray, np.ndarray]:
-        net = getattr(self.sim, "network", None) if self.sim is not None else None
+        net = self.sim.extension(TrafficView) if self.sim is not None else None
         if net is None:
             return np.zeros(self.nd), np.zeros(self.nd)
-        return net.net.sent[: self.nd].astype(float), net.net.delivered[: self.nd].astype(float)
+        return net.sent[: self.nd].astype(float), net.delivered[: self.nd].astype(float)
 
     def close(self) -> None:
         if self.sim is not None:

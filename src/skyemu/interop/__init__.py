@@ -10,4 +10,8 @@
 
 May import numpy, pymap3d, pydantic, pymavlink (only :mod:`.mavlink`), :mod:`skyemu.scenario`,
 :mod:`skyemu.model`, :mod:`skyemu.sensors.navigation`; only :mod:`.extension` imports :mod:`skyemu.sim`.
+The scenario keys (:mod:`.config`) are defined in :mod:`skyemu.scenario.interop` and the geodetic frame
+(:mod:`.geodetic`) in :mod:`skyemu.model.geodetic`, both below the packages that use them.
+
+Layer: may import control, ext, frames, model, net, scenario, sensors.
 """

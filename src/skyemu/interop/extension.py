@@ -3,7 +3,8 @@
 * ``geodetic`` (every recorded run): telemetry columns ``lat``, ``lon`` (deg, WGS84) and ``alt_msl`` (m) of
   every vehicle, from ``world.geoOrigin``;
 * ``mavlink`` (``skyemu run --mavlink`` or an enabled ``mavlink`` section): the PX4-compatible endpoints of
-  :class:`skyemu.interop.mavlink.server.MavlinkServer`, one stage at ``mavlink.rate`` after the physics step.
+  :class:`skyemu.interop.mavlink.server.MavlinkServer`, filling the ``mavlink`` slot of the tick at
+  ``mavlink.rate`` (after the physics step, the navigation sensors and the LiDARs, before the network).
 
 Kept small on purpose: when the extension mechanism changes, only this file moves.
 """
@@ -14,10 +15,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from skyemu.ext.base import Extension, register_extension
+from skyemu.ext.errors import SetupError
 from skyemu.interop.config import Mavlink, mavlink_requested
 from skyemu.interop.geodetic import frame_of
-from skyemu.sim.errors import SetupError
-from skyemu.sim.extensions import Extension, register_extension
 
 if TYPE_CHECKING:
     from skyemu.interop.mavlink.server import MavlinkServer
@@ -55,7 +56,7 @@ class MavlinkExtension(Extension):
             self.server: MavlinkServer = MavlinkServer(sim, cfg)
         except ValueError as e:
             raise SetupError(f"mavlink: {e}") from None
-        sim.add_stage("mavlink", self.server.step, min(cfg.rate, 1.0 / sim.dt), after="battery")
+        sim.fill("mavlink", self.server.step, min(cfg.rate, 1.0 / sim.dt))
 
     def start(self) -> None:
         cfg = self.server.cfg
@@ -83,10 +84,8 @@ class MavlinkExtension(Extension):
 
 def mavlink_of(sim: Simulation) -> MavlinkServer | None:
     """The MAVLink server of ``sim`` (None when the run has none)."""
-    for ext in sim.extensions:
-        if isinstance(ext, MavlinkExtension):
-            return ext.server
-    return None
+    ext = sim.extension(MavlinkExtension)
+    return None if ext is None else ext.server
 
 
 @register_extension

@@ -15,6 +15,7 @@ a pad over its package, as the original's gripper).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from enum import IntEnum
@@ -154,6 +155,21 @@ class WorldModel:
     def player(self, i: int) -> DronePlayer | CarPlayer:
         """The player template of vehicle ``i``."""
         return self.scenario.players[self.vehicles[i].player]
+
+    # ---- constant parameter matrices of the compiled kernels (columns: skyemu.model.arrays)
+    @functools.cached_property
+    def P(self) -> np.ndarray:
+        """(D, N_AIRFRAME) airframe constants (:func:`~skyemu.model.arrays.airframe_matrix`)."""
+        from skyemu.model.arrays import airframe_matrix
+
+        return airframe_matrix(self.airframes)
+
+    @functools.cached_property
+    def B(self) -> np.ndarray:
+        """(D, N_BATTERY) battery constants (:func:`~skyemu.model.arrays.battery_matrix`)."""
+        from skyemu.model.arrays import battery_matrix
+
+        return battery_matrix(self.batteries)
 
 
 def compile_world(scn: Scenario) -> WorldModel:

@@ -8,6 +8,7 @@ from collections.abc import Callable
 from pydantic import ValidationError
 
 from skyemu.scenario import scripts
+from skyemu.scenario.checks_network import check_emulation, check_network
 from skyemu.scenario.city import generate_city
 from skyemu.scenario.errors import Problem, json_path
 from skyemu.scenario.schema import CarPlayer, DronePlayer, G, Scenario
@@ -41,7 +42,7 @@ def check(scn: Scenario) -> tuple[list[Problem], list[Problem]]:
         return errors, warnings
     from skyemu.scenario.work import check_work  # work limits: vehicles, rays, steps
 
-    for fn in (check_work, *_EXTRA_CHECKS):
+    for fn in (check_work, check_network, check_emulation, *_EXTRA_CHECKS):
         try:
             e, w = fn(scn)
         except Exception as exc:  # a rule must never crash validation: report it as a problem instead
@@ -84,11 +85,11 @@ def _check_players(scn: Scenario, errors: list[Problem], warnings: list[Problem]
             ("depthCamera", p.depthCameraFeatures),
             ("communication", p.communicationFeatures),
         ):
-            if feat is not None and scripts.describe(key, feat.scriptName) is None:
+            if feat is not None and scripts.describe(key, feat.scriptName) is None:  # type: ignore[arg-type]
                 errors.append(
                     Problem(
                         f"{at}.{key}Features.scriptName",
-                        f"unknown script '{feat.scriptName}'; known: {', '.join(scripts.known_names(key))}",
+                        f"unknown script '{feat.scriptName}'; known: {', '.join(scripts.known_names(key))}",  # type: ignore[arg-type]
                     )
                 )
         if isinstance(p, DronePlayer):
@@ -171,7 +172,7 @@ def _check_world(scn: Scenario, errors: list[Problem]) -> None:
         boxes += [("world.city", b) for b in generate_city(w.city).buildings]
     import numpy as np
 
-    from skyemu.model.ground import Footprints  # local: skyemu.model imports this package
+    from skyemu.scenario.footprints import Footprints
 
     # only pads below some roof over them can be inside a building (grid index: O(pads + buildings))
     roof = Footprints([b for _, b in boxes]).roof_m(np.array([p.pos[:2] for p in w.pads]).reshape(-1, 2))

@@ -147,7 +147,7 @@ def from_dict(
     try:
         scn = Scenario.model_validate(data)
     except ValidationError as e:
-        raise ScenarioError([_problem(err) for err in e.errors()], source) from None
+        raise ScenarioError([_problem(err) for err in e.errors()], source) from None  # pyright: ignore[reportArgumentType]
     try:
         scn = resolve(scn)
     except ScenarioError as e:

@@ -18,8 +18,8 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, model_validator
 
-from skyemu.interop.config import GeoOrigin, Mavlink  # world.geoOrigin, the `mavlink` section
 from skyemu.net.config import Network  # the `network` section (skyemu.net.config)
+from skyemu.scenario.interop import GeoOrigin, Mavlink  # world.geoOrigin, the `mavlink` section
 from skyemu.scenario.limits import (
     MAX_LIST,
     MAX_PLAYERS,
@@ -36,7 +36,7 @@ from skyemu.scenario.limits import (
     integer,
     quantity,
 )  # fmt: skip
-from skyemu.sensors.navconfig import Navigation  # the `navigation` section (IMU, GNSS, baro, mag)
+from skyemu.scenario.navigation import Navigation  # the `navigation` section (IMU, GNSS, baro, mag)
 
 G = 9.81  #: standard gravity used for thrust checks, m/s²
 PAD_THICKNESS = 0.08  #: m
@@ -306,7 +306,7 @@ class DronePlayer(PlayerBase):
     """A drone group (``"type": "Drone"``, the default)."""
 
     type: Literal["Drone"] = "Drone"
-    #: airframe preset (``skyemu.model.airframes``, e.g. "crazyflie2"): its values fill every
+    #: airframe preset (``skyemu.scenario.airframes``, e.g. "crazyflie2"): its values fill every
     #: playerFeatures key the entry does not set
     airframe: str | None = None
     playerFeatures: DroneFeatures = Field(default_factory=DroneFeatures)
@@ -317,7 +317,7 @@ class DronePlayer(PlayerBase):
         """Fill ``playerFeatures`` keys the entry does not set from the ``airframe`` preset."""
         if not isinstance(data, dict) or data.get("airframe") is None:
             return data
-        from skyemu.model.airframes import preset_features  # data only (JSON files): no cycle
+        from skyemu.scenario.airframes import preset_features  # data only (JSON files)
 
         name = data["airframe"]
         feats = preset_features(name)  # ValueError naming the known presets

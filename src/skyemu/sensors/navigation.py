@@ -14,8 +14,8 @@ Noise models (parameters and their hardware sources in :mod:`skyemu.sensors.navc
 
 All randomness comes from one ``numpy.random.Generator`` (a child of the run's seed tree). Outputs are arrays
 over drones refreshed by :meth:`NavSensors.step_imu` / ``step_gnss`` / ``step_baro`` / ``step_mag``.
-The run extension (:class:`NavigationExtension`) adds those stages and writes ``imu.parquet`` and
-``gnss.parquet``.
+The run extension (:class:`NavigationExtension`) fills the ``navigation`` slot of the tick and writes
+``imu.parquet`` and ``gnss.parquet``.
 """
 
 from __future__ import annotations
@@ -27,14 +27,13 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from skyemu.sensors.navconfig import Navigation
-from skyemu.sim.extensions import Extension, register_extension
+from skyemu.ext.base import Extension, register_extension
+from skyemu.scenario.navigation import Navigation
 
 if TYPE_CHECKING:
-    from skyemu.interop.geodetic import GeoFrame
+    from skyemu.model.geodetic import GeoFrame
     from skyemu.sim.simulation import Simulation
 
-NAV_SEED_KEY = 6  #: spawn key of the navigation sensors' random stream
 ISA_T0 = 288.15  #: K
 ISA_LAPSE = 0.0065  #: K/m
 ISA_EXP = 5.25588  #: g·M / (R·L)
@@ -188,7 +187,7 @@ class NavSensors:
         over = (
             (np.abs(lx) <= box[None, :, 2]) & (np.abs(ly) <= box[None, :, 3]) & (p[:, 2:3] < box[None, :, 4])
         )
-        return ~over.any(axis=1)
+        return np.asarray(~over.any(axis=1))
 
     # ------------------------------------------------------------------------------------ barometer
     def step_baro(self, dt: float, alt_msl: np.ndarray) -> None:
@@ -251,7 +250,8 @@ class _Table:
 
 # --------------------------------------------------------------------------------------- extension
 class NavigationExtension(Extension):
-    """Adds the ``nav_imu`` / ``nav_gnss`` / ``nav_baro`` / ``nav_mag`` stages (after ``battery``) and records
+    """Fills the ``navigation`` slot of the tick (IMU, GNSS, barometer and magnetometer, each at its rate,
+    then the recorder at ``recordRate``; after ``battery`` and the guard) and records
     ``imu.parquet`` (t, vehicle, ax..az m/s², gx..gz rad/s, mx..mz gauss (body FLU), pressure_pa, temp_c,
     baro_alt_m) and ``gnss.parquet`` (t, vehicle, lat, lon, alt_msl, vn, ve, vd m/s, fix, satellites).
     :attr:`sensors` is the :class:`NavSensors`."""
@@ -260,16 +260,14 @@ class NavigationExtension(Extension):
 
     def __init__(self, sim: Simulation, cfg: Navigation) -> None:
         super().__init__(sim)
-        from skyemu.interop.geodetic import frame_of
+        from skyemu.model.geodetic import frame_of
 
         model = sim.model
         nd = model.n_drones
         self.cfg = cfg
         self.frame = frame_of(sim.scenario)
         groups = [model.player(i).group for i in range(nd)]
-        rng = np.random.default_rng(
-            np.random.SeedSequence(entropy=sim.scenario.seed, spawn_key=(NAV_SEED_KEY,))
-        )
+        rng = sim.rng("navigation")  # the run's seed table (skyemu.sim.seeds)
         bl = model.buildings
         boxes = (
             (
@@ -284,21 +282,34 @@ class NavigationExtension(Extension):
         self.sensors = NavSensors(cfg, groups, self.frame, rng, boxes)
         self.names = np.array(model.names[:nd])
         rate_max = 1.0 / sim.dt
-        self.dt_imu = sim._every(min(cfg.imu.rate, rate_max)) * sim.dt
-        self.dt_gnss = sim._every(min(cfg.gnss.rate, rate_max)) * sim.dt
-        self.dt_baro = sim._every(min(cfg.barometer.rate, rate_max)) * sim.dt
-        self.dt_mag = sim._every(min(cfg.magnetometer.rate, rate_max)) * sim.dt
-        sim.add_stage("nav_imu", self._imu, 1.0 / self.dt_imu, after="battery")
-        sim.add_stage("nav_gnss", self._gnss, 1.0 / self.dt_gnss, after="nav_imu")
-        sim.add_stage("nav_baro", self._baro, 1.0 / self.dt_baro, after="nav_gnss")
-        sim.add_stage("nav_mag", self._mag, 1.0 / self.dt_mag, after="nav_baro")
+        every = {
+            "imu": sim.every(min(cfg.imu.rate, rate_max)),
+            "gnss": sim.every(min(cfg.gnss.rate, rate_max)),
+            "baro": sim.every(min(cfg.barometer.rate, rate_max)),
+            "mag": sim.every(min(cfg.magnetometer.rate, rate_max)),
+        }
+        self.dt_imu, self.dt_gnss, self.dt_baro, self.dt_mag = (every[k] * sim.dt for k in every)
         self.imu_table: _Table | None = None
         self.gnss_table: _Table | None = None
+        #: (period in physics steps, sampler), run in this order within the ``navigation`` slot
+        self._due: list[tuple[int, Any]] = [
+            (every["imu"], self._imu),
+            (every["gnss"], self._gnss),
+            (every["baro"], self._baro),
+            (every["mag"], self._mag),
+        ]
         if cfg.record and sim.run_dir is not None and nd:
-            sim.add_stage("nav_record", self._record, min(cfg.recordRate, rate_max), after="nav_mag")
+            self._due.append((sim.every(min(cfg.recordRate, rate_max)), self._record))
             self.imu_table = _Table(sim.run_dir / "imu.parquet", max(nd, int(5 * cfg.recordRate) * nd))
             self.gnss_table = _Table(sim.run_dir / "gnss.parquet", max(nd, int(5 * cfg.gnss.rate) * nd))
         self.samples = {"imu": 0, "gnss": 0, "baro": 0, "mag": 0}
+        sim.fill("navigation", self._step)  # every step; each sensor samples at its own rate
+
+    def _step(self) -> None:
+        k = self.sim.k
+        for every, fn in self._due:
+            if k % every == 0:
+                fn()
 
     def _acc_w(self) -> np.ndarray:
         nd = self.sim.model.n_drones
@@ -375,15 +386,12 @@ class NavigationExtension(Extension):
 
 def navigation_of(sim: Simulation) -> NavigationExtension | None:
     """The navigation-sensor extension of ``sim`` (None when the run has none)."""
-    for ext in sim.extensions:
-        if isinstance(ext, NavigationExtension):
-            return ext
-    return None
+    return sim.extension(NavigationExtension)
 
 
 @register_extension
 def _factory(sim: Simulation) -> NavigationExtension | None:
-    from skyemu.interop.config import mavlink_requested
+    from skyemu.scenario.interop import mavlink_requested
 
     cfg = getattr(sim.scenario, "navigation", None)
     if cfg is None:

@@ -3,6 +3,9 @@ run folder (lock, status, recovery: ``runfolder``), crash-safe files (``durable`
 (``guard``) and signal handling (``signals``).
 
 May import scenario, model, dynamics, control, sensors, behaviors, net; never viewer or cli.
+
+Layer: may import analysis, behaviors, control, dynamics, ext, frames, model, net, provenance, scenario,
+sensors.
 """
 
 from skyemu.sim.simulation import Simulation, Stage

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 
+from skyemu.frames import euler_deg
 from skyemu.model.ground import Footprints
 from skyemu.sim.columns import TELEMETRY, with_units
 from skyemu.sim.durable import PartedParquet, atomic_write_json
@@ -38,15 +39,6 @@ DRONE_ARRAYS = {
     **{f"rotor_speed_{k}": ("omega_rotor", k) for k in range(4)},
     **{f"thrust_{k}": ("thrust", k) for k in range(4)},
 }
-
-
-def euler_deg(quat: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Roll, pitch, yaw (ZYX, degrees) of scalar-first quaternions ``quat`` (N, 4)."""
-    w, x, y, z = quat[:, 0], quat[:, 1], quat[:, 2], quat[:, 3]
-    roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    pitch = np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0))
-    yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-    return np.degrees(roll), np.degrees(pitch), np.degrees(yaw)
 
 
 class Recorder:

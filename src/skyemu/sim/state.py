@@ -2,7 +2,8 @@
 
 Drone kinematics are zero-copy views into MuJoCo's ``MjData`` (drones are the first free bodies, see
 :mod:`skyemu.model.world`), so reading ``state.pos_w`` costs nothing and is always current. Index i < n_drones
-is drone i; cars follow. Arrays named ``*_w`` are world-frame ENU, ``*_b`` body-frame FLU.
+is drone i; cars follow. Arrays named ``*_w`` are world-frame ENU, ``*_b`` body-frame FLU; watts are
+``*_watt`` (the telemetry column keeps its published name ``power_w``).
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ import numpy as np
 from skyemu.control.multirotor import N_MEM
 from skyemu.dynamics.car import C_START_SOC, car_matrix
 from skyemu.model.airframe import MAX_ROTORS
-from skyemu.model.arrays import airframe_matrix, battery_matrix
+from skyemu.model.arrays import B_START_SOC
 from skyemu.model.world import WorldModel
 
 
@@ -31,11 +32,14 @@ class WorldState:
             set-points, speeds, thrusts (unused rotor columns stay 0).
         vel_int (D, N_MEM): controller memory (integrators, previous rates).
         payload_kg (D,): carried mass known to the controller.
-        soc (D,) 0..1, energy_used_j (D,) J, power_w (D,) W, voltage_v (D,) V.
+        soc (D,) 0..1, energy_used_j (D,) J, power_watt (D,) W electrical, voltage_v (D,) V.
         task (N,) int: index into ``task_names``. collisions (N,) int: collision count.
         car_pos_w (C, 3), car_quat_w (C, 4): kinematic cars (views of their mocap pose); car_yaw (C,) rad,
         car_speed (C,) m/s, car_steer (C,) rad, car_vel_w (C, 3) m/s; car_controlled (C,) bool;
-        car_soc (C,) 0..1, car_energy_used_j (C,) J, car_power_w (C,) W; C (C, N_CAR) car constants.
+        car_soc (C,) 0..1, car_energy_used_j (C,) J, car_power_watt (C,) W.
+        P (D, N_AIRFRAME), B (D, N_BATTERY), C (C, N_CAR): this run's constant matrices (airframes, batteries,
+            cars), copies of the model's (:attr:`WorldModel.P` / ``B``): a run may change its own (MAVLink
+            parameters set speed and tilt limits) without touching a model other runs share.
     """
 
     def __init__(self, model: WorldModel) -> None:
@@ -44,8 +48,8 @@ class WorldState:
         self.data = mujoco.MjData(mj)
         d = self.data
         n, nd = model.n, model.n_drones
-        self.P = airframe_matrix(model.airframes)  #: (D, N_AIRFRAME) constants
-        self.B = battery_matrix(model.batteries)  #: (D, N_BATTERY) constants
+        self.P = model.P.copy()  #: (D, N_AIRFRAME) constants of this run
+        self.B = model.B.copy()  #: (D, N_BATTERY) constants of this run
         qpos = d.qpos[: 7 * nd].reshape(nd, 7)
         qvel = d.qvel[: 6 * nd].reshape(nd, 6)
         self.pos_w = qpos[:, 0:3]
@@ -66,8 +70,8 @@ class WorldState:
         self.v_induced = np.zeros(nd)  #: rotor induced velocity of the power model, m/s (warm start)
         self.payload_kg = np.zeros(nd)
         self.energy_used_j = np.zeros(nd)
-        self.soc = self.B[:, 1].copy() if nd else np.zeros(0)
-        self.power_w = np.zeros(nd)
+        self.soc = self.B[:, B_START_SOC].copy() if nd else np.zeros(0)
+        self.power_watt = np.zeros(nd)
         self.voltage_v = np.zeros(nd)
         self.manual = np.zeros(n, dtype=np.bool_)  #: a person drives the target (viewer): behaviours keep off
         self.task = np.zeros(n, dtype=np.int32)
@@ -85,8 +89,18 @@ class WorldState:
         self.car_controlled = np.zeros(nc, dtype=np.bool_)
         self.car_soc = self.C[:, C_START_SOC].copy()
         self.car_energy_used_j = np.zeros(nc)
-        self.car_power_w = np.zeros(nc)
+        self.car_power_watt = np.zeros(nc)
         mujoco.mj_forward(mj, d)
+
+    @property
+    def power_w(self) -> np.ndarray:
+        """Deprecated name of :attr:`power_watt` (``_w`` means world frame)."""
+        return self.power_watt
+
+    @property
+    def car_power_w(self) -> np.ndarray:
+        """Deprecated name of :attr:`car_power_watt`."""
+        return self.car_power_watt
 
     def task_code(self, name: str) -> int:
         """Integer code of a task label (registered on first use)."""

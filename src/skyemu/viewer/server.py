@@ -21,7 +21,7 @@ import threading
 from typing import Any
 from urllib.parse import urlsplit
 
-from skyemu.sim.errors import SetupError
+from skyemu.ext.errors import SetupError
 
 
 def import_viser() -> Any:

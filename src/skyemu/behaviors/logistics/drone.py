@@ -35,20 +35,21 @@ step). A mission with ``viaTruck`` adds ``MoveToTruck``, ``LandOnTruck``, ``Ride
 the drone lands on the moving truck's roof pad (welded on touchdown, motors off), rides until the truck
 stops, then takes off and delivers.
 
-**Coverage loss (fourth scenario, original §6.4).** When the run has a network (``sim.network``), a
-``viaTruck`` mission is flown directly and the truck is the emergency landing site: if the drone's
-``sim.network.coverage.online`` flag goes false (for ``coverageGrace`` s) on a cruise leg between the pick-up
-and the delivery (``MoveToCheckPoint`` / ``MoveToDelivery``), it keeps its last direction while braking at
-``brakeDecel`` (task ``EmergencyBrake``, event ``emergency_brake``); once slower than 0.1 m/s it replaces the
-rest of the leg by the truck's roof pad — above the pad at its current altitude, then the pad (event
-``emergency_truck_landing``) — lands on the truck (moving or waiting), rides it until it stops, takes off and
-delivers. Once per mission. ``truckLanding: "always"`` keeps the planned ride even with a network; without a
-network the planned ride is flown.
+**Coverage loss (fourth scenario, original §6.4).** When the run has a network (an extension implementing
+:class:`~skyemu.ext.contracts.CoverageProvider`), a ``viaTruck`` mission is flown directly and the truck is
+the emergency landing site: if the drone's coverage ``online`` flag goes false (for ``coverageGrace`` s) on a
+cruise leg between the pick-up and the delivery (``MoveToCheckPoint`` / ``MoveToDelivery``), it keeps its last
+direction while braking at ``brakeDecel`` (task ``EmergencyBrake``, event ``emergency_brake``); once slower
+than 0.1 m/s it replaces the rest of the leg by the truck's roof pad — above the pad at its current altitude,
+then the pad (event ``emergency_truck_landing``) — lands on the truck (moving or waiting), rides it until it
+stops, takes off and delivers. Once per mission. ``truckLanding: "always"`` keeps the planned ride even with a
+network; without a network the planned ride is flown.
 """
 
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Literal
 
@@ -56,11 +57,15 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from skyemu.behaviors.base import Behavior
-from skyemu.behaviors.logistics.missions import clock, loc_point, location, yaw_from_azimuth
 from skyemu.behaviors.logistics.planner import GridPlanner, PlanningError
+from skyemu.behaviors.logistics.steps import Step, expand_mission
+from skyemu.behaviors.logistics.truck import TruckRides
 from skyemu.behaviors.primitives import Limits, Move, TargetMover
 from skyemu.behaviors.registry import register
-from skyemu.model.arrays import MASS, MAX_CLIMB, MAX_DESCENT, MAX_SPEED, MAX_THRUST
+from skyemu.ext.contracts import CoverageProvider
+from skyemu.frames import yaw_of
+from skyemu.model.arrays import CEILING, MASS, MAX_CLIMB, MAX_DESCENT, MAX_SPEED, MAX_THRUST
+from skyemu.net.apps.messages import drone_info
 
 if TYPE_CHECKING:
     from skyemu.behaviors.logistics.packages import PackagePool, PackageSlot
@@ -78,14 +83,8 @@ STATE_MODE = {
     "MoveToTruck": ("RouthToTarget", 1.0),
     "StandBy": ("RouthToTarget", 0.5),
 }
-SLOW = 0.3  #: m/s, pick-up / delivery descent
 ATTACH_AFTER, ADVANCE_AFTER = 2.0, 4.0  #: s after arriving on the pad
-TOUCHDOWN_BELOW = 0.05  #: m the pad goal lies below the resting height (firm contact)
 DB_WAIT_TICKS = 5  #: the original handles a new mission after > 5 fixed updates
-TRUCK_TRIGGER = 0.08  #: m above the roof pad where the drone is welded (the original's trigger box)
-TRUCK_DESCENT = 0.8  #: m/s descent onto the truck
-BRAKE_SLOW = 0.1  #: m/s: below this the braking drone replans to the truck (the original's threshold)
-BRAKE_WAIT_MAX = 5.0  #: s after the braking target stopped: replan even if the drone still drifts
 
 
 class DroneMissionParams(BaseModel):
@@ -102,18 +101,6 @@ class DroneMissionParams(BaseModel):
     truckLanding: Literal["onCoverageLoss", "always"] = "onCoverageLoss"
     coverageGrace: float = Field(1.0, ge=0, le=60)  # s offline on a cruise leg before the reaction
     brakeDecel: float = Field(2.0, gt=0, le=10)  # m/s², the original's 2 x acc
-
-
-@dataclass
-class Step:
-    """One step of a mission."""
-
-    state: str
-    goal: np.ndarray
-    vmax: float
-    yaw: float | None = None
-    action: str | None = None  #: pickup | deliver | truck | ride | None
-    watch: bool = False  #: a cruise leg carrying the package: coverage loss triggers the truck landing
 
 
 @dataclass
@@ -152,36 +139,28 @@ class Agent:
     description="logistics mission database + 15-step PickAndDelivery state machine + target motion",
     params=DroneMissionParams,
 )
-class DroneLogistics(Behavior):
+class DroneLogistics(TruckRides, Behavior):
     """Mission drones of one group (see the module docstring). Listing several of the original names on one
     group creates one machine; parameters may be given under any of the names."""
 
     def __init__(self, sim, idx, player, script=None) -> None:  # type: ignore[no-untyped-def]
-        registry: dict[int, DroneLogistics] = sim.__dict__.setdefault("_drone_logistics", {})
-        key = id(player)
-        self.primary = key not in registry
-        if self.primary:
-            registry[key] = self
+        # the simulation makes one behaviour per (player, class), however many of the names a group lists;
         # the parameters may sit under any of the names the group lists
         names = [n for n in player.algorithmScripts if n in _NAMES]
         given = next((n for n in names if n in player.behaviorParams), script)
         super().__init__(sim, idx, player, given)
         self.idx = self.idx[self.idx < sim.model.n_drones]
         m = sim.model
-        self.p: DroneMissionParams = self.params or DroneMissionParams()
-        self.agents: list[Agent] = (
-            [
-                Agent(
-                    i=int(i),
-                    home=m.spawn_pos_w[i].copy(),
-                    rest_z=m.airframes[i].half_size[2],
-                    mover=TargetMover(Limits.of(m.airframes[i], sim.g)),  # references within the airframe
-                )
-                for i in self.idx
-            ]
-            if self.primary
-            else []
-        )
+        self.p: DroneMissionParams = self.params or DroneMissionParams.model_validate({})
+        self.agents: list[Agent] = [
+            Agent(
+                i=int(i),
+                home=m.spawn_pos_w[i].copy(),
+                rest_z=m.airframes[i].half_size[2],
+                mover=TargetMover(Limits.of(m.airframes[i], sim.g)),  # references within the airframe
+            )
+            for i in self.idx
+        ]
         self.link: Any = None
         self.pool: PackagePool | None = None
         self.planner: GridPlanner | None = None
@@ -195,10 +174,9 @@ class DroneLogistics(Behavior):
 
     def bind(self, link: Any, pool: PackagePool, status_interval: float) -> None:
         """Connect to the mission link and the package pool (called by the logistics extension)."""
-        if not self.primary:
-            return
         self.link, self.pool, self.status_interval = link, pool, status_interval
-        self.coverage = getattr(getattr(self.sim, "network", None), "coverage", None)
+        provider = self.sim.extension(CoverageProvider)
+        self.coverage = provider.coverage_monitor() if provider is not None else None
         if self.coverage is not None:
             by_index = {a.i: a for a in self.agents}
             self.coverage.on_change(lambda i, online, t: self._coverage_changed(by_index.get(i), online, t))
@@ -238,16 +216,16 @@ class DroneLogistics(Behavior):
             return
         st = self.sim.state
         mis = mission if mission is not None else a.current
-        yaw = _yaw_of(st.quat_w[a.i])
-        status = {
-            "playerName": self.sim.model.names[a.i],
-            "currentTime": clock(self.sim.t, "%H:%M:%S"),
-            "positionOrientation": location(st.pos_w[a.i], (90.0 - math.degrees(yaw)) % 360.0),
-            "batteryLevel": round(float(st.soc[a.i] * 100), 2),
-            "currentState": st.task_names[st.task[a.i]],
-            "missionId": mis["missionId"] if mis else None,
-            "missionStatus": mis["missionStatus"] if mis else None,
-        }
+        status = drone_info(
+            self.sim.model.names[a.i],
+            self.sim.t,
+            st.pos_w[a.i],
+            float(yaw_of(st.quat_w[a.i])),
+            float(st.soc[a.i] * 100),
+            st.task_names[st.task[a.i]],
+            mis["missionId"] if mis else None,
+            mis["missionStatus"] if mis else None,
+        )
         if extra:
             status.update(extra)
         a.next_status = self.sim.t + self.status_interval
@@ -259,8 +237,6 @@ class DroneLogistics(Behavior):
 
     # ------------------------------------------------------------------------------------ tick
     def update(self, t: float, dt: float) -> None:
-        if not self.primary:
-            return
         for a in self.agents:
             if a.current is None:
                 a.ticks_since_rx += 1
@@ -303,69 +279,28 @@ class DroneLogistics(Behavior):
 
     # ------------------------------------------------------------------------------------ expansion
     def _expand(self, a: Agent, m: dict[str, Any]) -> list[Step]:
-        fp = m["flightPreferences"]
-        v = float(fp["maxVelocity"])
-        cps = [loc_point(c) for c in fp["initialPath"]]
-        yaws = [yaw_from_azimuth(c["azimuth"]) for c in fp["initialPath"]]
-        pick_top = loc_point(m["pickupLocation"])
-        deliv_top = loc_point(m["deliveryLocation"])
-        rz = a.rest_z
-        pick_rest = pick_top + np.array([0, 0, rz - TOUCHDOWN_BELOW])
-        deliv_rest = deliv_top + np.array([0, 0, rz - TOUCHDOWN_BELOW])
-        home = a.home + np.array([0, 0, -TOUCHDOWN_BELOW])
-
-        def legs(frm: np.ndarray, mid: np.ndarray, to: np.ndarray, yaw: float, last: str) -> list[Step]:
-            if self.p.route == "astar":
-                pts = self._plan(a, frm, to)
-                inner = pts[1:-1] if len(pts) > 2 else [mid]  # a clear leg keeps the original midpoint
-                out = [Step("MoveToCheckPoint", p, v, yaw) for p in inner]
-                return [*out, Step(last, to, v, yaw)]
-            return [Step("MoveToCheckPoint", mid, v, yaw), Step(last, to, v, yaw)]
-
-        steps = [Step("TakeOff", cps[0], v / 2, yaws[0])]
-        steps += legs(cps[0], cps[1], cps[2], yaws[1], "MoveToPickupPackage")
-        steps += [
-            Step("Land", pick_top + np.array([0, 0, 1.0]), v),
-            Step("PickUpPackage", pick_rest, SLOW, action="pickup"),
-            Step("TakeOff", cps[3], v / 2, yaws[3]),
-        ]
+        """The mission's steps (:func:`~skyemu.behaviors.logistics.steps.expand_mission`); decides whether the
+        truck of a ``viaTruck`` mission is a planned ride or the emergency landing site."""
+        names = self.sim.model.names
         truck = m.get("viaTruck")
         a.rescue_car = -1
+        ride = False
         if truck and self.coverage is not None and self.p.truckLanding == "onCoverageLoss":
-            a.rescue_car = self.sim.model.names.index(truck)  # the emergency landing site
-            truck = None
-        if truck:
-            car = self.sim.model.names.index(truck)
-            steps += [
-                Step("MoveToTruck", cps[3], v, None, action="truck"),
-                Step("LandOnTruck", cps[3], TRUCK_DESCENT, None, action="truck_land"),
-                Step("RideTruck", cps[3], 0.0, None, action="ride"),
-                Step("TakeOff", cps[3], v / 2, None, action="truck_takeoff"),
-                Step("MoveToDelivery", cps[5], v, yaws[5]),
-            ]
-            for s in steps[-5:]:
-                s.goal = s.goal.copy()
-            a.ride_car = car
-        else:
-            cruise = legs(cps[3], cps[4], cps[5], yaws[4], "MoveToDelivery")
-            for s in cruise:
-                s.watch = True
-            steps += cruise
-        steps += [
-            Step("Land", deliv_top + np.array([0, 0, 1.0]), v),
-            Step("DeliverPackage", deliv_rest, SLOW, action="deliver"),
-            Step("TakeOff", cps[6], v / 2, yaws[6]),
-        ]
-        steps += legs(cps[6], cps[7], cps[8], yaws[7], "ReturnToHub")
-        steps += [Step("Land", home, v), Step("StandBy", home, 0.0)]
+            a.rescue_car = names.index(truck)  # the emergency landing site
+        elif truck:
+            ride = True
+        plan = (lambda frm, to: self._plan(a, frm, to)) if self.p.route == "astar" else None
+        steps = expand_mission(m, a.home, a.rest_z, plan, ride)
+        if ride:
+            a.ride_car = names.index(truck)
         return steps
 
     def _plan(self, a: Agent, frm: np.ndarray, to: np.ndarray) -> list[np.ndarray]:
         if self.planner is None:
-            top = max(float(self.sim.state.P[self.idx, 15].max()), float(frm[2]), float(to[2]))  # CEILING
+            top = max(float(self.sim.state.P[self.idx, CEILING].max()), float(frm[2]), float(to[2]))
             top = top if math.isfinite(top) else max(frm[2], to[2]) + 20.0
             self.planner = _planner(self.sim, self.p.gridResolution, self.p.clearance, top)
-        ceiling = float(self.sim.state.P[a.i, 15])
+        ceiling = float(self.sim.state.P[a.i, CEILING])
         return self.planner.plan(frm, to, ceiling if math.isfinite(ceiling) else math.inf)
 
     # ------------------------------------------------------------------------------------ running
@@ -453,7 +388,7 @@ class DroneLogistics(Behavior):
                     sim.emit(
                         "package_released",
                         vehicle=sim.model.names[a.i],
-                        mission=a.current["missionId"],
+                        mission=a.current["missionId"],  # pyright: ignore[reportOptionalSubscript]
                         pos=[round(float(x), 3) for x in self.pool.position(a.package)],
                     )  # type: ignore[index,union-attr]
             if el >= ADVANCE_AFTER:
@@ -488,147 +423,6 @@ class DroneLogistics(Behavior):
             mass_kg=round(float(sim.model.mj.body_mass[pkg.info.body]), 3),
         )
 
-    # ------------------------------------------------------------------------------------ truck
-    def _truck_pad(self, car: int) -> tuple[np.ndarray, np.ndarray]:
-        """(top centre of the car's roof pad (3,), car velocity (3,))."""
-        st = self.sim.state
-        k = car - self.sim.model.n_drones
-        off = self.sim.model.car_pads[car].offset_b
-        c, s = math.cos(st.car_yaw[k]), math.sin(st.car_yaw[k])
-        p = st.car_pos_w[k] + [c * off[0] - s * off[1], s * off[0] + c * off[1], off[2]]
-        return p, st.car_vel_w[k].copy()
-
-    def _truck_step(self, a: Agent, s: Step, t: float, dt: float, row: np.ndarray, pos: np.ndarray) -> bool:
-        sim = self.sim
-        st = sim.state
-        pad, vel = self._truck_pad(a.ride_car)
-        if s.action == "truck":  # chase the pad at cruise altitude
-            mv = a.mover.move
-            assert mv is not None
-            mv.goal = np.array([pad[0], pad[1], s.goal[2]])
-            mv.vmax = s.vmax + float(np.linalg.norm(vel))
-            a.mover.step(dt, row, pos)  # the mover follows the moving goal (velocity feed-forward included)
-            return bool(np.linalg.norm((pad - pos)[0:2]) < 2.0 and abs(pos[2] - s.goal[2]) < 2.0)
-        if s.action == "truck_land":  # stay over the pad, descend onto it
-            row[7:10] = 0.0  # no acceleration feed-forward left over from the mover
-            goal_z = pad[2] + a.rest_z
-            row[0:2] = pad[0:2]
-            row[3:5] = vel[0:2]
-            herr = float(np.linalg.norm((pad - pos)[0:2]))
-            height = pos[2] - goal_z
-            rate = min(float(st.P[a.i, MAX_DESCENT]), max(s.vmax, 0.5 * height)) if herr < 1.0 else 0.0
-            dz = row[2] - (goal_z - TOUCHDOWN_BELOW)
-            step = min(rate * dt, max(dz, 0.0))
-            row[2] -= step
-            row[5] = -step / dt
-            half = sim.model.car_pads[a.ride_car].size / 2
-            if height < TRUCK_TRIGGER and herr < 0.8 * half:
-                self._board_truck(a, t)
-                return True
-            return False
-        # ride: motors off, welded; the target stays on the drone
-        row[0:3] = pos
-        row[3:6] = 0.0
-        k = a.ride_car - sim.model.n_drones
-        spd = float(st.car_speed[k])
-        a.ride_moved += spd * dt
-        a.ride_still = a.ride_still + dt if spd < 0.05 else 0.0
-        arrived = st.task_names[st.task[a.ride_car]] == "Arrived"  # the car finished its road route
-        return a.ride_still > 2.0 and (a.ride_moved > 1.0 or arrived)
-
-    # ------------------------------------------------------------------------------------ coverage loss
-    def _start_brake(self, a: Agent, t: float, row: np.ndarray) -> None:
-        """Coverage lost on a cruise leg: keep the target's last direction and brake."""
-        sim = self.sim
-        vel = row[3:6].copy()
-        speed = float(np.linalg.norm(vel))
-        if speed < 1e-6:
-            vel = sim.state.vel_w[a.i].copy()
-            speed = float(np.linalg.norm(vel))
-        a.brake_dir = vel / speed if speed > 1e-6 else np.zeros(3)
-        row[7:10] = 0.0  # no acceleration feed-forward left over from the mover
-        a.brake_v = speed
-        a.brake_stop_t = None
-        sim.set_task(a.i, "EmergencyBrake")
-        sim.emit(
-            "emergency_brake",
-            vehicle=sim.model.names[a.i],
-            mission=a.current["missionId"] if a.current else None,
-            speed_m_s=round(speed, 3),
-            offline_s=round(t - (a.offline_since if a.offline_since is not None else t), 3),
-            pos=[round(float(x), 3) for x in sim.state.pos_w[a.i]],
-        )
-
-    def _brake(self, a: Agent, t: float, dt: float, row: np.ndarray) -> None:
-        """Decelerate the target along its last direction; replan to the truck once the drone is slow."""
-        assert a.brake_dir is not None
-        a.brake_v = max(a.brake_v - self.p.brakeDecel * dt, 0.0)
-        row[0:3] += a.brake_dir * a.brake_v * dt
-        row[3:6] = a.brake_dir * a.brake_v
-        if a.brake_v > 0.0:
-            return
-        if a.brake_stop_t is None:
-            a.brake_stop_t = t
-        slow = float(np.linalg.norm(self.sim.state.vel_w[a.i])) < BRAKE_SLOW
-        if slow or t - a.brake_stop_t > BRAKE_WAIT_MAX:
-            self._replan_to_truck(a, t, row)
-
-    def _replan_to_truck(self, a: Agent, t: float, row: np.ndarray) -> None:
-        """Replace the rest of the cruise leg by the truck's roof pad (above it at the current altitude,
-        then the pad), the ride and a take-off; the delivery and the return follow as planned."""
-        sim = self.sim
-        car, k = a.rescue_car, a.k
-        j = max(q for q in range(k, len(a.steps)) if a.steps[q].state == "MoveToDelivery")
-        v = a.steps[j].vmax
-        pad, _ = self._truck_pad(car)
-        z = float(row[2])
-        here = np.array([pad[0], pad[1], z])
-        rescue = [
-            Step("MoveToTruck", here, v, None, action="truck"),
-            Step("LandOnTruck", here.copy(), TRUCK_DESCENT, None, action="truck_land"),
-            Step("RideTruck", here.copy(), 0.0, None, action="ride"),
-            Step("TakeOff", here.copy(), v / 2, None, action="truck_takeoff"),
-        ]
-        a.steps = [*a.steps[: k + 1], *rescue, *a.steps[j:]]
-        a.ride_car, a.rescue_car = car, -1  # once per mission
-        a.brake_dir = None
-        a.mover.v = 0.0
-        row[3:6] = 0.0
-        sim.emit(
-            "emergency_truck_landing",
-            vehicle=sim.model.names[a.i],
-            truck=sim.model.names[car],
-            mission=a.current["missionId"] if a.current else None,
-            pad=[round(float(x), 3) for x in pad],
-            altitude_m=round(z, 3),
-        )
-        self._next_step(a, t)
-
-    def _board_truck(self, a: Agent, t: float) -> None:
-        from mujoco import mj_kinematics
-
-        from skyemu.behaviors.logistics.packages import weld_to
-
-        sim = self.sim
-        eq = sim.model.ride_weld[a.i]
-        mj, d = sim.model.mj, sim.state.data
-        mj_kinematics(mj, d)
-        weld_to(mj, d, eq, sim.model.car_pads[a.ride_car].body)
-        d.eq_active[eq] = 1
-        sim.state.controlled[a.i] = False
-        a.ride_moved = a.ride_still = 0.0
-        sim.emit("truck_landed", vehicle=sim.model.names[a.i], truck=sim.model.names[a.ride_car])
-
-    def _leave_truck(self, a: Agent) -> None:
-        sim = self.sim
-        sim.state.data.eq_active[sim.model.ride_weld[a.i]] = 0
-        sim.state.controlled[a.i] = True
-        row = sim.state.target[a.i]
-        row[0:3] = sim.state.pos_w[a.i]
-        row[3:6] = 0.0
-        a.mover.v = 0.0
-        sim.emit("truck_left", vehicle=sim.model.names[a.i], truck=sim.model.names[a.ride_car])
-
 
 _NAMES = (
     "DroneInternalLogistics",
@@ -637,18 +431,19 @@ _NAMES = (
     "DroneCurrentState",
     "DronePathPlanning",
 )
-_PLANNERS: dict[tuple[int, float, float, float], GridPlanner] = {}
+#: id(compiled world) -> (weak reference to it, {(resolution, clearance, height): grid})
+_PLANNERS: dict[int, tuple[weakref.ref[Any], dict[tuple[float, float, float], GridPlanner]]] = {}
 
 
 def _planner(sim: Any, res: float, clearance: float, top: float) -> GridPlanner:
-    """One grid per (simulation, resolution, clearance, height)."""
-    cache = sim.__dict__.setdefault("_grid_planners", {})
+    """One grid per (compiled world, resolution, clearance, height), shared by the groups of a run."""
+    entry = _PLANNERS.get(id(sim.model))
+    if entry is None or entry[0]() is not sim.model:
+        for k in [k for k, (ref, _) in _PLANNERS.items() if ref() is None]:
+            del _PLANNERS[k]
+        entry = _PLANNERS[id(sim.model)] = (weakref.ref(sim.model), {})
+    cache = entry[1]
     key = (res, clearance, round(top, 1))
     if key not in cache:
         cache[key] = GridPlanner(sim.model, res=res, res_z=res, clearance=clearance, z_top=top + res)
     return cache[key]
-
-
-def _yaw_of(q: np.ndarray) -> float:
-    w, x, y, z = q
-    return math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))

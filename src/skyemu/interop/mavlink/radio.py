@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Any
 if TYPE_CHECKING:
     from skyemu.interop.mavlink.link import Link
     from skyemu.interop.mavlink.server import MavlinkServer
+    from skyemu.net.simnet.extension import NetworkExtension
 
 PORTS = {"api": 14540, "gcs": 14550}  #: simulated-network port of each link kind
 
@@ -23,7 +24,7 @@ PORTS = {"api": 14540, "gcs": 14550}  #: simulated-network port of each link kin
 class SimRadio:
     """Carrier of a server's links over ``network`` (the run's network extension)."""
 
-    def __init__(self, server: MavlinkServer, network: Any, station: str | None) -> None:
+    def __init__(self, server: MavlinkServer, network: NetworkExtension, station: str | None) -> None:
         net = network.net
         names = list(network.station_names)
         if not names:

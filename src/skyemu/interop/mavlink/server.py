@@ -1,3 +1,5 @@
+# pyright: reportCallIssue=false
+# (pymavlink's generated ``*_encode`` methods are called with *-unpacked tuples: pyright cannot count them)
 """The MAVLink endpoints of a run: one PX4-like vehicle per chosen drone with an API link and a GCS link.
 
 Each tick of the ``mavlink`` stage (``mavlink.rate``, default 50 Hz of simulated time) the server
@@ -183,9 +185,11 @@ class MavlinkServer:
         """In emulated mode (``--network emu``, transport ``auto``): ``f(i) -> (netns, wlan0 ip, ground ip,
         GCS ip)`` of drone i; the ground station is ``mavlink.station`` (default the centre station); the GCS
         link goes to the host (``10.254.0.1``) when ``network.emulation.uplink`` is on. None otherwise."""
-        network = getattr(sim, "network", None)
-        emu = getattr(network, "emu", None)
-        if emu is None or cfg.transport != "auto" or emu.fleet is None:
+        from skyemu.net.simnet.extension import NetworkExtension
+
+        network = sim.extension(NetworkExtension)
+        emu = None if network is None else network.emu
+        if network is None or emu is None or cfg.transport != "auto" or emu.fleet is None:
             return None
         names = list(network.station_names)
         if not names:
@@ -231,9 +235,10 @@ class MavlinkServer:
     def _radio(self) -> Any:
         """The simulated-radio carrier when the datagrams must cross the simulated network."""
         from skyemu.interop.mavlink.radio import SimRadio
+        from skyemu.net.simnet.extension import NetworkExtension
 
-        network = getattr(self.sim, "network", None)
-        mode = getattr(network, "mode", None)
+        network = self.sim.extension(NetworkExtension)
+        mode = None if network is None else network.mode
         want = self.cfg.transport
         if want == "udp" or (want == "auto" and mode != "sim"):
             return None
@@ -267,7 +272,7 @@ class MavlinkServer:
         """The ``mavlink`` stage (see the module docstring)."""
         sim = self.sim
         t = sim.t
-        dt = sim._every(min(self.cfg.rate, 1.0 / sim.dt)) * sim.dt
+        dt = sim.every(min(self.cfg.rate, 1.0 / sim.dt)) * sim.dt
         radio = self.radio
         for k, links in enumerate(self.links):
             for link in links:
@@ -702,7 +707,7 @@ class MavlinkServer:
             link.mav.send(getattr(link.mav, f"{what}_encode")(*args))
 
     # ---------------------------------------------------------------------------------- streaming
-    def _snapshot(self) -> dict[str, list]:
+    def _snapshot(self) -> dict[str, Any]:
         """Batched values every stream needs (rows = vehicles in system-id order)."""
         st = self.sim.state
         idx = np.array([v.i for v in self.vehicles], dtype=np.int64)

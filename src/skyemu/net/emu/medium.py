@@ -19,7 +19,7 @@ Queues and channel access (airtime fairness, as Linux mac80211's airtime schedul
   is negative gets ``quantum_us`` more and goes to the back. A flooding node thus gets its share of the
   airtime and nobody waits for more than about one of its frames (plus one quantum);
 * the outcome of a frame is drawn when its transmission **starts** (the link table at that moment):
-  unicast to node ``d`` — up to ``retry_limit + 1`` attempts (:meth:`MacTiming.unicast`, one PER draw per
+  unicast to node ``d`` — up to ``retry_limit`` attempts (:meth:`MacTiming.unicast`, one PER draw per
   attempt; ``reachable[s, d]`` False ⇒ every attempt fails), written to ``d``'s TAP at
   ``tx end + delay_s[s, d]`` if an attempt succeeds; broadcast / multicast — one airtime at the broadcast
   rate, then every node ``j`` with ``cca[s, j]`` gets a copy unless its own PER draw fails (no retries);
@@ -54,9 +54,9 @@ from skyemu.net.emu.links import LinkCounters, LinkTable
 from skyemu.net.emu.mac import MacTiming
 from skyemu.net.emu.pcap import PcapWriter
 from skyemu.net.emu.procs import ProcIdentity
+from skyemu.net.emu.tap import MAX_FRAME as _MAX_FRAME
 
 _TX, _RX, _LOST, _DROPQ, _BYTES, _ATT, _COLL = range(7)
-_MAX_FRAME = 65536
 
 
 @dataclass(frozen=True)
@@ -208,7 +208,9 @@ class Medium:
         self._hear_idx = [np.array(h, dtype=np.intp) for h in self._hear]
         fixed = self.config.broadcast_rate_mbit_s
         self._bc_rate = [
-            fixed if fixed is not None else min((self._rate[i][j] for j in self._hear[i]), default=6.0)
+            fixed
+            if fixed is not None
+            else min((self._rate[i][j] for j in self._hear[i]), default=self.timing.lowest_rate_mbit_s)
             for i in range(n)
         ]
         self._gen = gen
@@ -391,14 +393,14 @@ class Medium:
 
     def _arrived(self, dst: int, frame: bytes, cell: list[Any], now: float) -> bool:
         """Book a due delivery: True if it is received; a collided unicast frame goes back to the head of
-        its sender's queue for another try (``retry_limit`` collisions at most), else counts as lost."""
+        its sender's queue for another try (``retry_limit`` attempts in all), else counts as lost."""
         ok, src, item = cell
         c = self._count(src, dst)
         if ok:
             c[_RX] += 1
             c[_BYTES] += len(frame)
             return True
-        if item is not None and item[4] < self.timing.retry_limit:
+        if item is not None and item[4] < self.timing.retry_limit - 1:  # retry_limit = attempts
             item[4] += 1
             q = self._queues[src]
             q.appendleft(item)

@@ -5,9 +5,13 @@ Active when ``sim.options["network"]`` (``skyemu run --network``) or else the sc
 association drive :class:`skyemu.net.emu.backend.EmuBackend` (namespaces, TAPs, the userspace medium) and
 the applications use its real-UDP transport.
 
-Each physics step it runs the network's due events; every ``1 / tickRate`` s it feeds vehicle positions to
-the link table and association. It sets ``sim.network`` (this object) and ``sim.mission_link`` (missions over
-the network) in ``__init__``, so other extensions find them in their ``start()``.
+It fills the ``network`` slot of the tick: every physics step it runs the network's due events (in emulated
+mode: polls the real sockets); every ``1 / tickRate`` s it computes the shared link state once
+(:class:`~skyemu.net.linkstate.LinkState`) and hands it to the simulated network and, in emulated mode, to
+the medium. Contracts it implements (:mod:`skyemu.ext.contracts`): ``RadioView`` (RSSI, SNR, serving
+station, coverage radii: the viewer, the learning envs), ``TrafficView`` (datagrams sent / delivered: the
+learning envs; counted by the simulated network, so they stay 0 in emulated mode), ``MissionLinkProvider``
+(missions over the network: logistics) and ``CoverageProvider`` (per-vehicle coverage: logistics drones).
 
 Outputs in the run folder: ``network.parquet`` (per vehicle per tick: t, node, rssi_dbm, snr_db, serving_bs,
 serving_index, rate_mbit_s, connected, distance_m, los), ``rssi/<node>_rssi.csv`` (columns
@@ -20,7 +24,6 @@ station's name); summary section ``network``. Network events carry their own tim
 from __future__ import annotations
 
 import csv
-import math
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -28,21 +31,21 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from skyemu.ext.base import Extension, register_extension
+from skyemu.ext.errors import SetupError
+from skyemu.frames import yaw_of
 from skyemu.net.apps.coverage import CoverageMonitor
+from skyemu.net.apps.messages import drone_info
 from skyemu.net.apps.missions import NetworkMissionLink
 from skyemu.net.apps.status import StatusReporter
-from skyemu.net.config import Network, radio_set
-from skyemu.net.los import BuildingGrid
+from skyemu.net.config import Network, building_grid, link_state
 from skyemu.net.simnet.network import NetParams, SimNetwork
 from skyemu.sim.columns import MESSAGES, NETWORK, with_units
 from skyemu.sim.durable import PartedParquet
-from skyemu.sim.errors import SetupError
-from skyemu.sim.extensions import Extension, register_extension
 
 if TYPE_CHECKING:
     from skyemu.sim.simulation import Simulation
 
-NETWORK_SEED_KEY = 5  #: spawn key of the network's random stream (independent of other extensions)
 FLUSH_S = 5.0  #: simulated seconds per network.parquet row group
 
 
@@ -55,18 +58,8 @@ def network_mode(sim: Simulation) -> str:
     return net.mode if net is not None else "off"
 
 
-def building_grid(buildings: list, cell_size_m: float = 1.0) -> BuildingGrid | None:
-    """Line-of-sight grid of the compiled world's buildings (scenario ``Building`` objects), None if none."""
-    if not buildings:
-        return None
-    center = np.array([[b.center[0], b.center[1], b.size[2] / 2] for b in buildings], dtype=float)
-    half = np.array([[b.size[0] / 2, b.size[1] / 2, b.size[2] / 2] for b in buildings], dtype=float)
-    yaw = np.radians([b.yaw_deg for b in buildings])
-    return BuildingGrid(center, half, yaw, cell_size_m=cell_size_m)
-
-
 class NetworkExtension(Extension):
-    """The simulated network of a run; also ``sim.network``.
+    """The network of a run (``sim.extension(NetworkExtension)``).
 
     Viewer-facing arrays (vehicles, (N,)): :attr:`rssi_dbm`, :attr:`serving` (station index, -1 none),
     :attr:`connected`; stations: :attr:`station_names`, :attr:`station_pos` (M, 3) antenna positions,
@@ -86,14 +79,10 @@ class NetworkExtension(Extension):
         stations = list(model.base_stations)
         self.station_names = [b.name for b in stations]
         self.station_pos = np.array([b.antenna_pos() for b in stations], dtype=float).reshape(-1, 3)
-        vradio = radio_set([cfg.vehicle_radio(model.player(i).group) for i in range(n)])
-        sradio = radio_set([cfg.station_radio(b.name) for b in stations])
-        prop = cfg.propagation
-        grid = (
-            building_grid(model.buildings)
-            if prop.buildings and cfg.compat is None and model.buildings
-            else None
-        )
+        ss = sim.seed_sequence("network")
+        s_net, s_shadow = ss.spawn(2)
+        #: the run's one link state (radios, buildings, links, association), shared with the emulated medium
+        self.links = link_state(cfg, model, np.random.default_rng(s_shadow), self._emit)
         params = NetParams(
             tick_rate_hz=cfg.tickRate,
             threshold_dbm=cfg.association.threshold,
@@ -106,25 +95,20 @@ class NetworkExtension(Extension):
             queue_limit=cfg.mac.queueLimit,
             adhoc=cfg.adhoc,
             compat=cfg.compat,
-            shadowing=prop.uses_shadowing(),
+            shadowing=cfg.propagation.uses_shadowing(),
         )
-        seed = np.random.SeedSequence(entropy=sim.scenario.seed, spawn_key=(NETWORK_SEED_KEY,))
         self.net = SimNetwork(
-            self.vehicle_names, self.station_names, self.station_pos, vradio, sradio, prop.to_config(), grid,
-            params, seed, emit=self._emit,
+            self.vehicle_names, self.station_names, self.station_pos, self.links.vradio, self.links.sradio,
+            self.links.cfg, self.links.grid, params, s_net, emit=self._emit, links=self.links,
         )  # fmt: skip
-        # The channel, association and outputs always come from SimNetwork; in emulated mode the applications'
-        # datagrams travel as real UDP packets through the namespaces and the userspace medium instead.
+        # The channel, association and outputs always come from the link state; in emulated mode the
+        # applications' datagrams travel as real UDP packets through the namespaces and the userspace medium.
         self.emu = None
         transport: Any = self.net
         if mode == "emu":
             from skyemu.net.emu.backend import EmuBackend
 
-            net = self.net
-            self.emu = EmuBackend(
-                sim, cfg, [*self.vehicle_names, *self.station_names],
-                gateway=lambda i: n + int(net.serving[i]) if net.serving[i] >= 0 else None,
-            )  # fmt: skip
+            self.emu = EmuBackend(sim, cfg, [*self.vehicle_names, *self.station_names], link_state=self.links)
             transport = self.emu.transport
         self.coverage = CoverageMonitor(n)
         centre = None
@@ -133,17 +117,12 @@ class NetworkExtension(Extension):
         self.centre = centre
         self._last_status: dict[int, dict[str, Any]] = {}
         self.status = StatusReporter(transport, list(range(n)), centre, self._status, cfg.statusInterval)
-        self.mission_link = NetworkMissionLink(
+        self.missions = NetworkMissionLink(
             transport, centre, list(range(model.n_drones)),
             ack_timeout=cfg.missions.ackTimeout, max_attempts=cfg.missions.maxAttempts, emit=self._emit,
             on_mission_arrived=self.status.report_now,
         )  # fmt: skip
-        self._wrap_report()
-        previous = getattr(sim, "mission_link", None)
-        if previous is not None and previous is not self.mission_link:
-            self.mission_link.adopt(previous)
-        sim.network = self  # type: ignore[attr-defined]
-        sim.mission_link = self.mission_link  # type: ignore[attr-defined]
+        self.missions.on_report(self._on_report)
         self.dt_tick = 1.0 / cfg.tickRate
         self._next_tick = 0.0
         self._next_rssi = 0.0
@@ -159,9 +138,7 @@ class NetworkExtension(Extension):
 
             self.pcap = SimPcap(self.run_dir / "network.pcap", self.net)  # every frame heard, radiotap
             self.net.tap = self.pcap.frame
-        sim.add_stage("network", self._step, None, after="battery")
-        if self.emu is not None:
-            self.emu.install_stages(after="network")
+        sim.fill("network", self._step)
         # the first tick now, before behaviours start and send: a vehicle in range at t = 0 is associated
         # when its first message leaves
         self._tick(sim.t)
@@ -172,42 +149,38 @@ class NetworkExtension(Extension):
         at = fields.pop("at", None)  # the network's own event time becomes the event's one time key ``t``
         self.sim.emit(kind, t=at, **fields)
 
-    def _wrap_report(self) -> None:
-        """Keep the last reported mission id / status per drone for the periodic reports."""
-        link = self.mission_link
-        original = link.report
-
-        def report(drone_index: int, status: dict[str, Any]) -> None:
-            self._last_status[int(drone_index)] = dict(status)
-            original(drone_index, status)
-            self.status.report_now(int(drone_index))
-
-        link.report = report  # type: ignore[method-assign]
+    def _on_report(self, drone_index: int, status: dict[str, Any]) -> None:
+        """A drone reported an event: remember its mission id / status for the periodic reports and send
+        one of those at once."""
+        self._last_status[drone_index] = dict(status)
+        self.status.report_now(drone_index)
 
     def _status(self, i: int) -> dict[str, Any]:
-        """The original ``DroneInfo`` of vehicle i (ENU: latitude = y, longitude = x, altitude = z)."""
+        """The periodic ``DroneInfo`` report of vehicle i (:func:`~skyemu.net.apps.messages.drone_info`),
+        at the position of the last network tick."""
         st = self.sim.state
         pos = self.net.veh_pos[i] if self.ticks else st.all_pos_w()[i]
-        q = st.all_quat_w()[i]
-        yaw = math.degrees(math.atan2(2 * (q[0] * q[3] + q[1] * q[2]), 1 - 2 * (q[2] ** 2 + q[3] ** 2)))
         last = self._last_status.get(i, {})
-        t = self.net.now()
         drone = i < self.sim.model.n_drones
-        return {
-            "playerName": self.vehicle_names[i],
-            "currentTime": f"{int(t // 3600):02d}:{int(t // 60 % 60):02d}:{int(t % 60):02d}",
-            "t": round(t, 3),
-            "positionOrientation": {
-                "latitude": round(float(pos[1]), 3),
-                "longitude": round(float(pos[0]), 3),
-                "altitude": round(float(pos[2]), 3),
-                "azimuth": round(yaw, 2),
-            },
-            "batteryLevel": round(float(st.soc[i]) * 100, 2) if drone else None,
-            "currentState": st.task_names[st.task[i]],
-            "missionId": last.get("missionId", ""),
-            "missionStatus": last.get("missionStatus", ""),
-        }
+        return drone_info(
+            self.vehicle_names[i],
+            self.net.now(),
+            pos,
+            float(yaw_of(st.all_quat_w()[i])),
+            float(st.soc[i]) * 100 if drone else None,
+            st.task_names[st.task[i]],
+            last.get("missionId"),
+            last.get("missionStatus"),
+        )
+
+    # ------------------------------------------------------------------------------------ contracts
+    def mission_link(self) -> NetworkMissionLink:
+        """The missions-over-the-network link (:class:`~skyemu.ext.contracts.MissionLinkProvider`)."""
+        return self.missions
+
+    def coverage_monitor(self) -> CoverageMonitor:
+        """Per-vehicle coverage flags (:class:`~skyemu.ext.contracts.CoverageProvider`)."""
+        return self.coverage
 
     # ------------------------------------------------------------------------------------ viewer API
     @property
@@ -221,9 +194,24 @@ class NetworkExtension(Extension):
         return self.net.serving
 
     @property
+    def snr_db(self) -> np.ndarray:
+        """(N,) SNR to the serving station (best station when not connected), dB."""
+        return self.net.snr_db
+
+    @property
     def connected(self) -> np.ndarray:
         """(N,) associated to a station."""
         return self.net.connected
+
+    @property
+    def sent(self) -> np.ndarray:
+        """(N + B,) unicast datagrams sent, by sender (:class:`~skyemu.ext.contracts.TrafficView`)."""
+        return self.net.sent
+
+    @property
+    def delivered(self) -> np.ndarray:
+        """(N + B,) unicast datagrams delivered end to end, by sender."""
+        return self.net.delivered
 
     @property
     def coverage_radius_m(self) -> np.ndarray:
@@ -239,12 +227,16 @@ class NetworkExtension(Extension):
         if t >= self._next_tick - 1e-9:
             self._tick(t)
             self._next_tick += self.dt_tick
-        elif self.net._heap and self.net._heap[0][0] <= t:
+        elif self.net.next_event_time() <= t:
             self.net.advance(t)
+        if self.emu is not None:
+            self.emu.poll()
 
     def _tick(self, t: float) -> None:
         net = self.net
-        net.update(t, self.sim.state.all_pos_w())
+        net.update(t, self.sim.state.all_pos_w())  # the link state, once per tick
+        if self.emu is not None:
+            self.emu.update_links()  # the same link state -> the medium's table
         self.coverage.update(net.connected, t)
         net.advance(t)
         self.ticks += 1
@@ -324,7 +316,7 @@ class NetworkExtension(Extension):
         out["mode"] = self.mode
         out["ticks"] = self.ticks
         out["status_reports"] = {"sent": self.status.sent, "received": self.status.received_count}
-        out["missions"] = self.mission_link.summary()
+        out["missions"] = self.missions.summary()
         return out
 
     def close(self) -> None:
@@ -361,6 +353,8 @@ class NetworkExtension(Extension):
             self.run_dir / "network_messages.parquet",
         )  # fmt: skip
 
+
+__all__ = ["NetworkExtension", "building_grid", "network_mode"]
 
 _ROW_KEYS = (
     "t",

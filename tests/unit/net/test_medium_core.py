@@ -18,26 +18,39 @@ def frame(dst: bytes, src: bytes, size: int = 100) -> bytes:
     return dst + src + b"\x08\x00" + bytes(size - 14)
 
 
+def _air_us(nbytes: int, rate: float) -> float:
+    """One successful exchange without backoff (DIFS + DATA + SIFS + ACK), µs: the shared MAC model."""
+    return MacTiming(backoff="none").attempt_us(nbytes, rate)[0]
+
+
+def _est_us(nbytes: int, rate: float) -> float:
+    """The medium's airtime estimate of a queued unicast frame (DIFS + DATA + SIFS + ACK bound), µs."""
+    t = MacTiming(backoff="none")
+    return t.difs_us + t.duration_us(nbytes, rate) + t.ack_us
+
+
 def medium(links: LinkTable, **cfg: object) -> Medium:
     return Medium([-1] * links.n, MACS[: links.n], links, MediumConfig(**cfg))  # type: ignore[arg-type]
 
 
 def test_airtime_matches_reference_values() -> None:
-    t = MacTiming()
-    assert t.duration_us(1500, 6) == 2024
-    assert t.duration_us(1500, 12) == 1024
-    assert t.duration_us(1500, 24) == 524
-    assert t.duration_us(1500, 54) == 244
-    assert t.duration_us(14, 6) == 44
+    t = MacTiming.for_mode("a", 5.18e9)  # 802.11a: no signal extension
+    assert t.duration_us(1500, 6) == pytest.approx(2024)
+    assert t.duration_us(1500, 12) == pytest.approx(1024)
+    assert t.duration_us(1500, 24) == pytest.approx(524)
+    assert t.duration_us(1500, 54) == pytest.approx(244)
+    assert t.duration_us(14, 6) == pytest.approx(44)
+    assert MacTiming().duration_us(1500, 54) == pytest.approx(250)  # 802.11g: + 6 µs signal extension
 
 
 def test_unicast_retries_and_loss() -> None:
-    t = MacTiming(backoff="none")
+    t = MacTiming(backoff="none")  # 802.11g, 7 attempts
     ok, att, air = t.unicast(1500, 54, 1.0, True, lambda: 0.5)
-    assert (ok, att) == (False, 8)
-    assert air == pytest.approx(8 * (34 + 244 + 16 + 44))
+    assert (ok, att) == (False, 7)
+    # each failed attempt: DIFS 28 + DATA 250 + ACK timeout (SIFS 10 + slot 9 + ACK preamble 20) µs
+    assert air == pytest.approx(7 * (28 + 250 + 10 + 9 + 20))
     ok, att, _ = t.unicast(1500, 54, 0.0, False, lambda: 0.5)
-    assert (ok, att) == (False, 8)
+    assert (ok, att) == (False, 7)
     draws = iter([0.1, 0.2, 0.9])  # two failures at PER 0.5, then success
     ok, att, _ = t.unicast(1500, 54, 0.5, True, lambda: next(draws))
     assert (ok, att) == (True, 3)
@@ -58,7 +71,7 @@ def test_channel_is_serialised_and_delay_added() -> None:
     m = medium(lt, timing=MacTiming(backoff="none"))
     m.on_frame(0, frame(MACS[1], MACS[0], 1500), now=0.0)
     m.on_frame(2, frame(MACS[1], MACS[2], 1500), now=0.0)
-    one = (34 + 244 + 16 + 44) * 1e-6
+    one = (28 + 250 + 10 + 34) * 1e-6  # DIFS + DATA + SIFS + ACK at 24 Mbit/s (802.11g: 322 µs)
     times = [t for t, _, _ in m.pop_due(1.0)]
     assert times == pytest.approx([one + 0.001, 2 * one + 0.001])
 
@@ -106,7 +119,7 @@ def test_unknown_destination_counted() -> None:
 
 def test_same_seed_same_losses() -> None:
     def run(seed: int) -> list[int]:
-        m = medium(LinkTable(2, per=0.5), seed=seed, timing=MacTiming(retry_limit=0))
+        m = medium(LinkTable(2, per=0.5), seed=seed, timing=MacTiming(retry_limit=1))
         for k in range(200):
             m.on_frame(0, frame(MACS[1], MACS[0]), now=float(k))
         return [int(t) for t, _, _ in m.pop_due(1e9)]
@@ -146,16 +159,23 @@ def test_pcap_round_trip(tmp_path: object) -> None:
 
 
 def test_timing_comes_from_the_channel_library_per_mode():
-    from skyemu.net.mac import frame_airtime_s
+    from skyemu.net.mac import exchange_airtime_s, frame_airtime_s, phy_timing
 
     assert MacTiming.for_mode("g") == MacTiming()  # the defaults are 802.11g's
+    for mode, freq, rate in (("a", 5.18e9, 54.0), ("b", None, 11.0), ("g", None, 54.0), ("n", None, 65.0)):
+        t = MacTiming.for_mode(mode, freq, backoff="none")
+        assert t.slot_us == pytest.approx(phy_timing(mode, freq).slot_s * 1e6)
+        assert t.duration_us(1500, rate) == pytest.approx(
+            float(frame_airtime_s(1500, rate, mode, freq_hz=freq)) * 1e6
+        )
+        ok_us, _ = t.attempt_us(1500, rate)
+        assert ok_us == pytest.approx(float(exchange_airtime_s(1500, rate, mode, freq_hz=freq)) * 1e6)
+    with pytest.raises(ValueError, match="attempts"):
+        MacTiming(retry_limit=0)
     a = MacTiming.for_mode("a", 5.18e9)
-    assert (a.slot_us, a.sifs_us, a.difs_us) == (9.0, 16.0, 34.0)
+    assert (a.slot_us, a.sifs_us, a.difs_us) == pytest.approx((9.0, 16.0, 34.0))
     b = MacTiming.for_mode("b")
-    assert (b.slot_us, b.sifs_us, b.difs_us, b.cw_min) == (20.0, 10.0, 50.0, 31)
-    # same data-frame airtime as the simulated network (802.11g adds a 6 µs signal extension after the frame)
-    g = MacTiming.for_mode("g")
-    assert g.duration_us(1500, 54.0) + 6.0 == pytest.approx(float(frame_airtime_s(1500, 54.0, "g")) * 1e6)
+    assert (b.slot_us, b.sifs_us, b.difs_us, b.cw_min) == pytest.approx((20.0, 10.0, 50.0, 31))
 
 
 def _delivered_by(m: Medium, t_end: float, dt: float, offer: dict[int, tuple[int, int]]) -> dict[int, int]:
@@ -174,7 +194,7 @@ def _delivered_by(m: Medium, t_end: float, dt: float, offer: dict[int, tuple[int
 
 
 def test_backlog_is_bounded_in_airtime_not_frames() -> None:
-    """The same airtime bound (12 ms) holds 35 frames of 1500 bytes at 54 Mbit/s but only 5 at 6 Mbit/s."""
+    """The same airtime bound (12 ms) holds 20 frames of 1500 bytes at 54 Mbit/s but only 5 at 6 Mbit/s."""
     held = {}
     for rate in (54.0, 6.0):
         m = medium(
@@ -188,8 +208,9 @@ def test_backlog_is_bounded_in_airtime_not_frames() -> None:
         held[rate] = n_wait + 1  # + the frame on the air
         m.flush_counters()
         assert m.counters["dropped_queue"][0, 1] == 500 - held[rate]
-    assert held[54.0] == 12000 // (34 + 244 + 16 + 44) == 35
-    assert held[6.0] == 12000 // (34 + 2024 + 16 + 44) == 5
+    assert held[54.0] == 12000 // _est_us(1500, 54.0)
+    assert held[6.0] == 12000 // _est_us(1500, 6.0)
+    assert held[54.0] > 3 * held[6.0]
 
 
 def test_flooding_node_delays_another_by_about_one_frame() -> None:
@@ -200,8 +221,8 @@ def test_flooding_node_delays_another_by_about_one_frame() -> None:
     m.pop_due(0.0101)
     m.on_frame(1, frame(MACS[2], MACS[1], 100), now=0.0101)  # node 1: one small frame
     mine = [t for t, d, f in m.pop_due(1.0) if f[6:12] == MACS[1]]
-    big = (34 + 244 + 16 + 44) * 1e-6
-    small = (34 + MacTiming().duration_us(100, 54.0) + 16 + 44) * 1e-6
+    big = _air_us(1500, 54.0) * 1e-6
+    small = _air_us(100, 54.0) * 1e-6
     assert len(mine) == 1 and mine[0] - 0.0101 <= big + small + 1e-9
 
 
@@ -213,7 +234,7 @@ def test_round_robin_shares_airtime_not_frames() -> None:
     timing = MacTiming(backoff="none")
     m = medium(LinkTable(3, rate_mbit_s=rate), timing=timing, queue_limit=1000)
     got = _delivered_by(m, 2.0, 0.0005, {0: (2, 1500), 1: (2, 1500)})
-    air = {0: 34 + 244 + 16 + 44, 1: 34 + 2024 + 16 + 44}
+    air = {0: _air_us(1500, 54.0), 1: _air_us(1500, 6.0)}
     share = {s: got[s] * air[s] for s in got}
     assert share[0] / share[1] == pytest.approx(1.0, abs=0.1)
     assert (share[0] + share[1]) * 1e-6 == pytest.approx(2.0, rel=0.02)  # the channel never idles
@@ -251,7 +272,7 @@ def test_separated_cells_reuse_the_airtime_and_a_distant_node_burdens_nobody() -
     lt.update(reachable=np.where(np.arange(5)[:, None] == 4, False, True))  # node 4: out of everyone's range
     m = medium(lt, timing=timing, queue_limit=1000)
     apart = _delivered_by(m, 1.0, 0.0002, {**offer, 4: (0, 1500)})
-    one = (34 + 244 + 16 + 44) * 1e-6
+    one = _air_us(1500, 54.0) * 1e-6
     assert shared[0] + shared[2] == pytest.approx(1.0 / one, rel=0.02)  # one channel, shared
     assert apart[0] == pytest.approx(1.0 / one, rel=0.02) and apart[2] == pytest.approx(1.0 / one, rel=0.02)
     m.flush_counters()
@@ -267,8 +288,8 @@ def _hidden_terminal(cca_ac: bool, rssi_c_at_b: float, n: int = 3000, seed: int 
     rssi = np.full((3, 3), -50.0)
     rssi[2, 1] = rssi_c_at_b
     lt = LinkTable(3, rate_mbit_s=54.0, cca=cca, rssi_dbm=rssi)
-    m = medium(lt, timing=MacTiming(backoff="none", retry_limit=0), queue_limit=1000)
-    period = 10 * (34 + 244 + 16 + 44) * 1e-6
+    m = medium(lt, timing=MacTiming(backoff="none", retry_limit=1), queue_limit=1000)
+    period = 10 * _air_us(1500, 54.0) * 1e-6
     t_c = np.sort(np.random.default_rng(seed).uniform(0, n * period, n))
     events = sorted([(k * period, 0) for k in range(n)] + [(t, 2) for t in t_c])
     for t, s in events:
