@@ -11,6 +11,7 @@ import sys
 
 import mujoco
 import numpy as np
+import pyarrow.parquet as pq
 import pytest
 from tests.conftest import DRONE, make_scenario
 
@@ -205,3 +206,36 @@ def test_mujoco_sees_the_preset_rotor_count():
     sim = Simulation(scn, record=False)
     names = [mujoco.mj_id2name(sim.model.mj, mujoco.mjtObj.mjOBJ_GEOM, g) for g in range(sim.model.mj.ngeom)]
     assert sum(1 for n in names if n and "rotor" in n) == 6
+
+
+def test_telemetry_records_every_rotor_of_a_hexacopter_and_nan_for_a_quad_without_them(tmp_path):
+    climb = {
+        "algorithmScripts": ["DronePIDControlled", "ScriptedTarget"],
+        "behaviorParams": {"ScriptedTarget": {"moves": [{"do": "takeoff", "height": 3}]}},
+    }
+    hexa = _player(airframe="hexa25", playerFeatures={}, group="H", **climb)
+    quad = _player(group="Q")
+    world = {
+        "size": [400, 400],
+        "origin": [-200, -200],
+        "pads": [{"name": "h1", "kind": "hub", "pos": [0, 0, 0]}, {"name": "h2", "kind": "hub", "pos": [20, 0, 0]}],
+    }
+    scn = make_scenario(players=[hexa, quad], duration=4, world=world)
+    sim = Simulation(scn, out_dir=tmp_path / "run")
+    sim.run()
+    sim.close()
+    hexa_name, quad_name = sim.model.names[:2]
+    tel = pq.read_table(tmp_path / "run" / "telemetry.parquet").to_pandas()
+    rotor_cols = sorted(c for c in tel.columns if c.startswith("rotor_speed_"))
+    assert rotor_cols == [f"rotor_speed_{k}" for k in range(6)]
+    assert "thrust_5" in tel.columns and "thrust_6" not in tel.columns
+    h = tel[tel.vehicle == hexa_name]
+    flying = h[h.thrust_n > 0.5 * 25 * G]
+    assert len(flying) > 10
+    # all six rotors spin and share the load: rotors 4 and 5 are recorded like rotors 0..3
+    speeds = flying[[f"rotor_speed_{k}" for k in range(6)]].to_numpy()
+    assert (speeds > 100).all()
+    assert np.allclose(flying[[f"thrust_{k}" for k in range(6)]].sum(axis=1), flying.thrust_n, rtol=1e-9)
+    q = tel[tel.vehicle == quad_name]
+    assert q.rotor_speed_4.isna().all() and q.thrust_5.isna().all()
+    assert q.rotor_speed_3.notna().all()

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import pyarrow as pa
 
+from skyemu.model.airframe import MAX_ROTORS
+
 Meta = tuple[str, str, str]  #: (unit, frame, description)
 
 _W, _B = "ENU world", "FLU body"
@@ -56,7 +58,7 @@ TELEMETRY: dict[str, Meta] = {
     "mavlink_mode": ("", "", "PX4 custom mode of the MAVLink vehicle; 0 while the scenario flies it"),
     "mavlink_armed": ("", "", "armed as the MAVLink vehicle reports it"),
 }
-for _k in range(4):  # the rotor arrays of WorldState are (D, 4)
+for _k in range(MAX_ROTORS):  # rotor k < max(4, the fleet's largest rotor count) is written
     TELEMETRY[f"rotor_speed_{_k}"] = ("rad/s", "", f"speed of rotor {_k} (NaN for cars / absent rotors)")
     TELEMETRY[f"thrust_{_k}"] = ("N", _B, f"thrust of rotor {_k} (NaN for cars / absent rotors)")
 

@@ -30,15 +30,19 @@ FLOAT_COLUMNS = (
     "x", "y", "z", "altitude_agl", "vx", "vy", "vz", "speed", "qw", "qx", "qy", "qz", "roll_deg", "pitch_deg",
     "yaw_deg", "omega_b_x", "omega_b_y", "omega_b_z", "battery_pct", "battery_v", "power_w", "target_x",
     "target_y", "target_z", "payload_kg", "thrust_n",
-    "rotor_speed_0", "rotor_speed_1", "rotor_speed_2", "rotor_speed_3", "thrust_0", "thrust_1", "thrust_2",
-    "thrust_3",
 )  # fmt: skip
-#: per-drone (D, ...) state arrays recorded as columns (NaN for cars): column -> (attribute, column index)
-DRONE_ARRAYS = {
-    **{f"omega_b_{a}": ("omega_b", k) for k, a in enumerate("xyz")},
-    **{f"rotor_speed_{k}": ("omega_rotor", k) for k in range(4)},
-    **{f"thrust_{k}": ("thrust", k) for k in range(4)},
-}
+MIN_ROTOR_COLUMNS = 4  #: rotor columns written even for a fleet of cars or smaller airframes (stable schema)
+
+
+def rotor_columns(n_rotors: int) -> dict[str, tuple[str, int]]:
+    """Per-rotor telemetry columns for a fleet whose largest airframe has ``n_rotors`` rotors:
+    ``rotor_speed_k`` (rad/s) and ``thrust_k`` (N) for k < max(4, n_rotors) -> (state attribute, column)."""
+    r = max(MIN_ROTOR_COLUMNS, n_rotors)
+    return {
+        **{f"rotor_speed_{k}": ("omega_rotor", k) for k in range(r)},
+        **{f"thrust_{k}": ("thrust", k) for k in range(r)},
+    }
+
 
 
 class Recorder:
@@ -79,6 +83,12 @@ class Recorder:
         self.names = np.array(model.names)
         self.kinds = np.array([v.kind for v in model.vehicles])
         self.footprints = Footprints(model.buildings)
+        afs = getattr(model, "airframes", None) or []
+        rotors = np.array([af.n_rotors for af in afs], dtype=np.int64)  # (D,) rotors per drone
+        r_cols = max(MIN_ROTOR_COLUMNS, int(rotors.max()) if rotors.size else 0)
+        self.arrays = {**{f"omega_b_{a}": ("omega_b", k) for k, a in enumerate("xyz")}, **rotor_columns(r_cols)}
+        #: (D, R) True where drone d has no rotor k (its rotor columns are NaN there)
+        self._absent = np.arange(r_cols)[None, :] >= rotors.reshape(-1, 1)
         self.rows_per_group = self.n * max(1, round(flush_interval * telemetry_rate))
         self._alloc()
         self._log = PartedParquet(self.dir / "telemetry.parquet")
@@ -86,7 +96,7 @@ class Recorder:
 
     def _alloc(self) -> None:
         r = self.rows_per_group
-        self.cols = {c: np.empty(r) for c in FLOAT_COLUMNS}
+        self.cols = {c: np.empty(r) for c in (*FLOAT_COLUMNS, *self.arrays)}
         self.t = np.empty(r)
         self.vi = np.empty(r, dtype=np.int32)  # vehicle index
         self.task = np.empty(r, dtype=np.int32)
@@ -115,9 +125,12 @@ class Recorder:
         c["qw"][s], c["qx"][s], c["qy"][s], c["qz"][s] = quat[:, 0], quat[:, 1], quat[:, 2], quat[:, 3]
         c["roll_deg"][s], c["pitch_deg"][s], c["yaw_deg"][s] = roll, pitch, yaw
         c["speed"][s] = np.sqrt((vel * vel).sum(axis=1))
-        for key, (attr, col) in DRONE_ARRAYS.items():
-            c[key][self.k : self.k + nd] = getattr(st, attr)[:, col]
-            c[key][self.k + nd : self.k + n] = math.nan
+        for key, (attr, col) in self.arrays.items():
+            v = c[key]
+            v[self.k : self.k + nd] = getattr(st, attr)[:, col]
+            if attr != "omega_b" and self._absent.shape[0] == nd and self._absent[:, col].any():
+                v[self.k : self.k + nd][self._absent[:, col]] = math.nan  # no such rotor on that airframe
+            v[self.k + nd : self.k + n] = math.nan
         c["thrust_n"][self.k : self.k + nd] = st.thrust.sum(axis=1)
         c["thrust_n"][self.k + nd : self.k + n] = math.nan
         for key, src in (
