@@ -312,6 +312,9 @@ def test_over_the_simulated_radio_out_of_coverage_triggers_rtl(run):
     delays = [log["recv_t"][k] - log["sent_t"][k] for k in mav if not log["lost_reason"][k]]
     assert len(mav) > 1000 and len(lost) > 50 and min(delays) > 0
     assert net is not None
+    # lost MAVLink datagrams stay in the message log: not one event each (~100/s per vehicle otherwise)
+    events = [e for e in sim.events if e["event"] == "message_lost"]
+    assert not [e for e in events if e.get("port") in (14540, 14550)]
 
 
 def test_bad_mavlink_settings_fail_clearly(run):

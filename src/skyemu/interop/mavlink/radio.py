@@ -6,7 +6,9 @@ simulation time (no root needed).
 The ground station sits at base station ``mavlink.station`` (default: the network's ``centre``, else the
 first station). Uplink: vehicle → station over the air, then out of the host socket to the client. Downlink:
 client → host socket → station → vehicle over the air. Lost datagrams are lost for good (UDP); the
-network's message log and ``message_lost`` events record them with port 14540 (API link) or 14550 (GCS).
+network's message log (``network_messages.parquet``) and its counters record them with port 14540 (API
+link) or 14550 (GCS). They are not ``message_lost`` events: at ~100 datagrams/s per vehicle, one event per
+loss would fill ``events.jsonl``.
 """
 
 from __future__ import annotations
@@ -55,13 +57,13 @@ class SimRadio:
     def uplink(self, link: Link, data: bytes) -> bool:
         """Vehicle → ground: over the air (always taken: True)."""
         self.up += 1
-        self.net.send(self._vehicle(link), self.ground, data, port=PORTS[link.name])
+        self.net.send(self._vehicle(link), self.ground, data, port=PORTS[link.name], quiet=True)
         return True
 
     def downlink(self, k: int, link: Link, data: bytes) -> None:
         """Ground → vehicle ``k``: a datagram from a client enters at the ground station."""
         self.down += 1
-        self.net.send(self.ground, self.server.vehicles[k].i, data, port=PORTS[link.name])
+        self.net.send(self.ground, self.server.vehicles[k].i, data, port=PORTS[link.name], quiet=True)
 
     def _at_ground(self, dg: Any) -> None:
         hit = self.by_vehicle.get((dg.src, dg.port))

@@ -75,6 +75,7 @@ class _Msg:
     hops: list[tuple[str, int, int]]  # ("air" | "wire", tx, rx); rx = BROADCAST for a broadcast hop
     attempts: int = 0
     first_dist_m: float = math.nan
+    quiet: bool = False  # a loss goes to the message log and the counters, not to the event log
 
 
 class SimNetwork(Transport):
@@ -220,14 +221,23 @@ class SimNetwork(Transport):
         self._handlers.setdefault(self.index(node), []).append((port, callback))
 
     def send(
-        self, src: Address, dst: Address, payload: Any, *, port: int = 0, size_bytes: int | None = None
+        self,
+        src: Address,
+        dst: Address,
+        payload: Any,
+        *,
+        port: int = 0,
+        size_bytes: int | None = None,
+        quiet: bool = False,
     ) -> int:
-        """Send a datagram now; returns its id. Loss is recorded (event ``message_lost``), never raised."""
+        """Send a datagram now; returns its id. Loss is recorded (the message log, the counters and an event
+        ``message_lost``), never raised; ``quiet`` leaves out the event (high-rate streams such as MAVLink,
+        whose every lost datagram would otherwise be one line of ``events.jsonl``)."""
         s, d = self.endpoints(src, dst)
         n = self.n_vehicles
         size = (len(encode(payload)) if size_bytes is None else int(size_bytes)) + self.p.header_bytes
         self._mid += 1
-        msg = _Msg(self._mid, s, d, port, payload, size, self.t, [])
+        msg = _Msg(self._mid, s, d, port, payload, size, self.t, [], quiet=quiet)
         if d == BROADCAST:
             self.broadcasts[s] += 1
         else:
@@ -281,6 +291,8 @@ class SimNetwork(Transport):
                 self._counter(msg.src, msg.dst)[2] += 1
         self.log.append((msg.mid, msg.src, msg.dst, msg.port, msg.size, msg.sent_t, math.nan, msg.attempts,
                          reason, msg.first_dist_m, msg.dst == BROADCAST))  # fmt: skip
+        if msg.quiet:
+            return msg.mid
         self._emit(
             "message_lost", msg=msg.mid, src=self.names[msg.src],
             dst="*" if msg.dst == BROADCAST else (self.names[msg.dst] if msg.dst >= 0 else "gateway"),
