@@ -218,7 +218,10 @@ def test_telemetry_records_every_rotor_of_a_hexacopter_and_nan_for_a_quad_withou
     world = {
         "size": [400, 400],
         "origin": [-200, -200],
-        "pads": [{"name": "h1", "kind": "hub", "pos": [0, 0, 0]}, {"name": "h2", "kind": "hub", "pos": [20, 0, 0]}],
+        "pads": [
+            {"name": "h1", "kind": "hub", "pos": [0, 0, 0]},
+            {"name": "h2", "kind": "hub", "pos": [20, 0, 0]},
+        ],
     }
     scn = make_scenario(players=[hexa, quad], duration=4, world=world)
     sim = Simulation(scn, out_dir=tmp_path / "run")

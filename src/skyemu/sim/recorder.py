@@ -44,7 +44,6 @@ def rotor_columns(n_rotors: int) -> dict[str, tuple[str, int]]:
     }
 
 
-
 class Recorder:
     """Writes one run folder.
 
@@ -86,7 +85,10 @@ class Recorder:
         afs = getattr(model, "airframes", None) or []
         rotors = np.array([af.n_rotors for af in afs], dtype=np.int64)  # (D,) rotors per drone
         r_cols = max(MIN_ROTOR_COLUMNS, int(rotors.max()) if rotors.size else 0)
-        self.arrays = {**{f"omega_b_{a}": ("omega_b", k) for k, a in enumerate("xyz")}, **rotor_columns(r_cols)}
+        self.arrays = {
+            **{f"omega_b_{a}": ("omega_b", k) for k, a in enumerate("xyz")},
+            **rotor_columns(r_cols),
+        }
         #: (D, R) True where drone d has no rotor k (its rotor columns are NaN there)
         self._absent = np.arange(r_cols)[None, :] >= rotors.reshape(-1, 1)
         self.rows_per_group = self.n * max(1, round(flush_interval * telemetry_rate))
