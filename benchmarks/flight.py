@@ -5,8 +5,8 @@ Prints a JSON list, one object per N: ``name``, ``n``, ``drone_steps_per_s``, ``
 (simulated seconds per wall second), plus ``wall_s``, ``sim_s`` and ``compile_s`` (median world compile: the
 first compile of a large fleet is slow — MuJoCo's model building is quadratic, ≈ 250 s at N = 10 000 —
 later ones load the compiled-world cache, :mod:`skyemu.model.cache`). Each configuration is run
-``--repeat`` times (default 3) and the median is reported. ``--profile`` adds ``profile``: µs per tick of
-every stage and of MuJoCo's own timers (``mj_*``) in one extra run. Usage:
+``--repeat`` times (default 3) and the median is reported. ``--profile`` adds ``profile``: CPU µs per tick
+of every stage, and wall µs per step of MuJoCo's own timers (``mj_*``), in one extra run. Usage:
 ``python benchmarks/flight.py [--n 1,100,1000,10000] [--seconds S] [--profile]``
 (N = 10 000 flies 0.5 simulated s per run by default).
 """
@@ -95,7 +95,7 @@ MJ_TIMERS = {
 
 
 def profile(n: int, sim_seconds: float) -> dict[str, float]:
-    """µs per tick of every stage (timed one by one) and of MuJoCo's timers, after a 1 s warm-up."""
+    """CPU µs per tick of every stage (timed one by one) and MuJoCo's timers (wall), after a 1 s warm-up."""
     scn, _ = from_dict(scenario(n))
     sim = Simulation(scn, record=False)
     sim.step(int(1.0 / sim.dt))
@@ -108,9 +108,9 @@ def profile(n: int, sim_seconds: float) -> dict[str, float]:
         k = sim.k
         for s in sim.stages:
             if k % s.every == 0:
-                t0 = time.perf_counter()
+                t0 = time.thread_time()  # CPU time of this thread: steadier than wall time under load
                 s.fn()
-                acc[s.name] += time.perf_counter() - t0
+                acc[s.name] += time.thread_time() - t0
         sim.k = k + 1
     out = {name: round(v / steps * 1e6, 2) for name, v in acc.items()}
     out.update({name: round(d.timer[int(t)].duration / steps * 1e6, 2) for name, t in MJ_TIMERS.items()})
