@@ -20,7 +20,7 @@ import gymnasium as gym
 import numpy as np
 
 import skyemu.envs  # noqa: F401
-from skyemu.envs.hover import AGENT_HZ, CRAZYFLIE2, TARGET
+from skyemu.envs.hover import AGENT_HZ, CRAZYFLIE2_PRESET, TARGET
 from skyemu.model.world import compile_world
 from skyemu.scenario import from_dict
 from skyemu.sim.recorder import Recorder
@@ -39,7 +39,7 @@ def hover_scenario() -> dict:
         },
         "spawn": [{"group": "A", "pads": ["pad"]}],
         "physics": {"timestep": 1 / 240, "controlRate": 240, "behaviorRate": 30, "telemetryRate": 30},
-        "players": [{"prefabName": "prefabDrone1Camera", "group": "A", "playerFeatures": dict(CRAZYFLIE2)}],
+        "players": [{"prefabName": "prefabDrone1Camera", "group": "A", "airframe": CRAZYFLIE2_PRESET}],
     }
 
 

@@ -94,10 +94,12 @@ def test_vector_seed_spawns_distinct_sub_envs() -> None:
     assert len({tuple(np.round(r[:3], 9)) for r in o1}) == 16
 
 
-def test_position_setpoint_policy_hovers_at_target() -> None:
-    """The full cascade at set-point (0, 0, 1) m: never out of the box, and after the climb (2.5 s) every
-    step's reward is ≥ 95 % of the maximum 2 (an episode may end early by the 0.1 mm termination)."""
-    env = HoverEnv(action="position")
+@pytest.mark.parametrize("plant", ["pyb", "preset"])
+def test_position_setpoint_policy_hovers_at_target(plant: str) -> None:
+    """The full cascade at set-point (0, 0, 1) m: never out of the box, and after the climb (1.4 s) every
+    step's reward is ≥ 95 % of the maximum 2 until the episode ends — by the time limit, or by
+    HoverAviary's 0.1 mm termination (the instant motors of the "pyb" plant get there in about 2 s)."""
+    env = HoverEnv(action="position", plant=plant)
     env.reset(seed=0)
     rewards, pos = [], []
     for _ in range(242):
@@ -106,10 +108,10 @@ def test_position_setpoint_policy_hovers_at_target() -> None:
         pos.append(o[:3])
         if te or tr:
             break
-    assert te or len(rewards) == 242  # only the time limit or the target radius end it
-    hover = np.array(rewards[int(2.5 * 30) :])
-    assert hover.size > 10 and hover.min() >= 0.95 * 2.0
-    assert np.linalg.norm(pos[-1] - [0, 0, 1]) < 0.02
+    assert (te and not tr) or len(rewards) == 242  # only the time limit or the target radius end it
+    hover = np.array(rewards[42:])
+    assert hover.size >= 10 and hover.min() >= 0.95 * 2.0
+    assert np.linalg.norm(pos[-1] - [0, 0, 1]) < (1e-4 if te else 0.02)
 
 
 def test_hover_rotor_speed_holds_and_full_speed_climbs() -> None:
@@ -120,8 +122,8 @@ def test_hover_rotor_speed_holds_and_full_speed_climbs() -> None:
     assert abs(o[2] - o0[2]) < 1e-6  # hover speed balances the weight exactly
     for _ in range(15):
         o, *_ = env.step(np.ones(1))
-    # +5 % speed = +10.25 % thrust: a ≈ 1.0 m/s² after the motor lag → ~0.5 s · 1 m/s² ≈ 0.45 m/s
-    assert 0.35 < o[8] < 0.55
+    # +5 % speed = +10.25 % thrust: a = 0.1025 g ≈ 1.0 m/s² at once (HoverAviary's plant) → 0.5 m/s after 0.5 s
+    assert 0.47 < o[8] < 0.52
 
 
 def test_ctbr_and_attitude_modes_track_their_commands() -> None:

@@ -14,10 +14,10 @@ import math
 import numba as nb
 import numpy as np
 
-from skyemu.control.mixer import mix
-from skyemu.control.multirotor import K_ATT_RP, K_RATE_RP, K_RATE_YAW
+from skyemu.control.mixer import SAT_RP, SAT_THRUST, SAT_YAW, mix
+from skyemu.control.multirotor import M_RI, M_WPREV, _integrate, gains_for
 from skyemu.dynamics.frames import quat_to_matrix
-from skyemu.model.arrays import IXX, IYY, IZZ, KF, MASS, OMEGA_MAX
+from skyemu.model.arrays import IXX, IYY, IZZ, KF, MASS, N_ROT, OMEGA_MAX
 
 
 @nb.njit(cache=True)
@@ -28,15 +28,16 @@ def rotor_command(P: np.ndarray, g: float, a: np.ndarray, scale: float, out_thru
     thrust set-point = k_f·ω_k² (the rotor kernel turns it back into a speed command).
 
     Args:
-        P: (N, N_AIRFRAME). g: m/s². a: (N, 4) or (N, 1) actions in [−1, 1] (one column: all rotors).
-        scale: fraction of the hover speed per unit action. out_thrust: (N, 4) N (written).
+        P: (N, N_AIRFRAME). g: m/s². a: (N, n_rotors) or (N, 1) actions in [−1, 1] (one column: all rotors).
+        scale: fraction of the hover speed per unit action. out_thrust: (N, MAX_ROTORS) N (written).
     """
     n = a.shape[0]
     one = a.shape[1] == 1
     for i in range(n):
         kf = P[i, KF]
-        w_hover = math.sqrt(P[i, MASS] * g / (4.0 * kf))
-        for k in range(4):
+        nr = int(P[i, N_ROT])
+        w_hover = math.sqrt(P[i, MASS] * g / (nr * kf))
+        for k in range(nr):
             ak = a[i, 0] if one else a[i, k]
             w = min(max(w_hover * (1.0 + scale * ak), 0.0), P[i, OMEGA_MAX])
             out_thrust[i, k] = kf * w * w
@@ -46,57 +47,84 @@ def rotor_command(P: np.ndarray, g: float, a: np.ndarray, scale: float, out_thru
 def _rates_to_rotors(
     P: np.ndarray,
     K: np.ndarray,
+    dt: float,
     i: int,
     thrust: float,
     wx: float,
     wy: float,
     wz: float,
     omega_b: np.ndarray,
+    mem: np.ndarray,
     out: np.ndarray,
 ) -> None:
-    """Body-rate P loop with gyroscopic compensation, then the mixer (as the inner stages of cascade)."""
+    """The cascade's body-rate loop (PID, D on the measured rate, anti-windup I, gyroscopic term; gains from
+    :func:`skyemu.control.multirotor.gains_for`), then the mixer."""
+    kpr, kdr, kir, kpy, kdy, kiy = gains_for(P, i, K, dt)[0:6]
     ox, oy, oz = omega_b[i, 0], omega_b[i, 1], omega_b[i, 2]
+    dox = (ox - mem[i, M_WPREV]) / dt
+    doy = (oy - mem[i, M_WPREV + 1]) / dt
+    doz = (oz - mem[i, M_WPREV + 2]) / dt
+    mem[i, M_WPREV], mem[i, M_WPREV + 1], mem[i, M_WPREV + 2] = ox, oy, oz
     jx, jy, jz = P[i, IXX], P[i, IYY], P[i, IZZ]
-    tx = jx * K[K_RATE_RP] * (wx - ox) + (oy * jz * oz - oz * jy * oy)
-    ty = jy * K[K_RATE_RP] * (wy - oy) + (oz * jx * ox - ox * jz * oz)
-    tz = jz * K[K_RATE_YAW] * (wz - oz)
-    mix(P, i, thrust, tx, ty, tz, out)
+    ex, ey, ez = wx - ox, wy - oy, wz - oz
+    tx = jx * (kpr * ex + mem[i, M_RI] - kdr * dox) + (oy * jz * oz - oz * jy * oy)
+    ty = jy * (kpr * ey + mem[i, M_RI + 1] - kdr * doy) + (oz * jx * ox - ox * jz * oz)
+    tz = jz * (kpy * ez + mem[i, M_RI + 2] - kdy * doz)
+    flags = mix(P, i, thrust, tx, ty, tz, out)
+    sat_rp = (flags & (SAT_RP | SAT_THRUST)) != 0
+    sat_y = (flags & SAT_YAW) != 0
+    mem[i, M_RI] = _integrate(mem[i, M_RI], kir * ex, dt, sat_rp, 0.3 * kpr)
+    mem[i, M_RI + 1] = _integrate(mem[i, M_RI + 1], kir * ey, dt, sat_rp, 0.3 * kpr)
+    mem[i, M_RI + 2] = _integrate(mem[i, M_RI + 2], kiy * ez, dt, sat_y, 0.3 * kpy)
 
 
 @nb.njit(cache=True)
 def ctbr_command(
-    P: np.ndarray, K: np.ndarray, cmd: np.ndarray, omega_b: np.ndarray, out_thrust: np.ndarray
+    P: np.ndarray,
+    K: np.ndarray,
+    dt: float,
+    cmd: np.ndarray,
+    omega_b: np.ndarray,
+    mem: np.ndarray,
+    out_thrust: np.ndarray,
 ) -> None:
     """Collective thrust + body rates → rotor thrust set-points.
 
     Args:
+        K: (N_GAINS,) gain-rule constants. dt: control period, s.
         cmd: (N, 4) collective thrust (N) and body-rate set-points ω_x, ω_y, ω_z (rad/s, body FLU).
-        omega_b: (N, 3) measured body rates, rad/s. out_thrust: (N, 4) N (written).
+        omega_b: (N, 3) measured body rates, rad/s. mem: (N, N_MEM) controller memory (updated).
+        out_thrust: (N, MAX_ROTORS) N (written).
     """
     for i in range(cmd.shape[0]):
-        _rates_to_rotors(P, K, i, cmd[i, 0], cmd[i, 1], cmd[i, 2], cmd[i, 3], omega_b, out_thrust)
+        _rates_to_rotors(P, K, dt, i, cmd[i, 0], cmd[i, 1], cmd[i, 2], cmd[i, 3], omega_b, mem, out_thrust)
 
 
 @nb.njit(cache=True)
 def attitude_command(
     P: np.ndarray,
     K: np.ndarray,
+    dt: float,
     cmd: np.ndarray,
     quat: np.ndarray,
     omega_b: np.ndarray,
+    mem: np.ndarray,
     out_thrust: np.ndarray,
 ) -> None:
     """Roll, pitch, yaw rate and collective thrust → rotor thrust set-points.
 
     The desired attitude is R_d = R_z(ψ)·R_y(θ_d)·R_x(φ_d) with the drone's current heading ψ; the
-    geometric SO(3) error gives the roll/pitch rate set-points (gain ``K_ATT_RP``); the yaw rate is
-    commanded directly.
+    geometric SO(3) error times the cascade's attitude gain gives the roll/pitch rate set-points (limited
+    to its rate limit); the yaw rate is commanded directly.
 
     Args:
         cmd: (N, 4) roll φ_d (rad), pitch θ_d (rad), yaw rate (rad/s), collective thrust (N).
-        quat: (N, 4) scalar-first body→world. omega_b: (N, 3) rad/s. out_thrust: (N, 4) N (written).
+        quat: (N, 4) scalar-first body→world. omega_b: (N, 3) rad/s. mem: (N, N_MEM) (updated).
+        out_thrust: (N, MAX_ROTORS) N (written).
     """
     for i in range(cmd.shape[0]):
+        gk = gains_for(P, i, K, dt)
+        k_att, wmax = gk[6], gk[14]
         r00, r01, r02, r10, r11, r12, r20, r21, r22 = quat_to_matrix(quat, i)
         psi = math.atan2(r10, r00)
         cf, sf = math.cos(cmd[i, 0]), math.sin(cmd[i, 0])
@@ -112,9 +140,9 @@ def attitude_command(
         m21 = zdx * r01 + zdy * r11 + zdz * r21
         erx = 0.5 * (m21 - m12)
         ery = 0.5 * (m02 - m20)
-        wx = -K[K_ATT_RP] * erx
-        wy = -K[K_ATT_RP] * ery
-        _rates_to_rotors(P, K, i, cmd[i, 3], wx, wy, cmd[i, 2], omega_b, out_thrust)
+        wx = min(max(-k_att * erx, -wmax), wmax)
+        wy = min(max(-k_att * ery, -wmax), wmax)
+        _rates_to_rotors(P, K, dt, i, cmd[i, 3], wx, wy, cmd[i, 2], omega_b, mem, out_thrust)
 
 
 @nb.njit(cache=True)

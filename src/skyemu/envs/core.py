@@ -26,7 +26,7 @@ import numpy as np
 from skyemu.control.multirotor import MAX_RATE_RP, N_MEM, cascade, default_gains
 from skyemu.dynamics.rotors import rotor_forces
 from skyemu.envs._kernels import attitude_command, ctbr_command, rotor_command
-from skyemu.model.airframe import ROTOR_XY, Airframe
+from skyemu.model.airframe import MAX_ROTORS, Airframe
 from skyemu.model.arrays import MAX_CLIMB, MAX_SPEED, MAX_THRUST, MAX_TILT, MAX_YAW_RATE, airframe_matrix
 
 MODES = ("rotor", "rotor1d", "ctbr", "attitude", "velocity", "position")
@@ -101,20 +101,18 @@ class DroneBatch:
         self.xfrc = d.xfrc_applied[1 : 1 + n]
         self.P = airframe_matrix([af] * n)
         self.K = default_gains()
-        self.thrust_sp = np.zeros((n, 4))
-        self.omega_rotor = np.zeros((n, 4))
-        self.thrust = np.zeros((n, 4))
-        self.vel_int = np.zeros((n, N_MEM))  # the cascade's memory (integrators, previous rates, gains)
-        self.target = np.zeros((n, 7))
+        self.nr = af.n_rotors
+        self.thrust_sp = np.zeros((n, MAX_ROTORS))
+        self.omega_rotor = np.zeros((n, MAX_ROTORS))
+        self.thrust = np.zeros((n, MAX_ROTORS))
+        self.mem = np.zeros((n, N_MEM))  # controller memory (integrators, previous rates, cached gains)
+        self.target = np.zeros((n, 10))
         self.cmd = np.zeros((n, 4))
         self._armed = np.ones(n, dtype=np.bool_)
         self._payload = np.zeros(n)
         self._wind = np.zeros((n, 3))
-        # The rotor kernel's angular damping (an absolute 0.02 N·m·s, sized for multi-kg airframes) is
-        # unstable for a 27 g airframe at 240 Hz (issue 10); until that lands it gets zero body rates.
-        self._no_rates = np.zeros((n, 3))
         self.t_hover = af.mass * gravity
-        self.w_hover = math.sqrt(self.t_hover / (4.0 * af.kf))
+        self.w_hover = math.sqrt(self.t_hover / (self.nr * af.kf))
 
     # ---------------------------------------------------------------------------------------- commands
     def command(self, action: np.ndarray) -> None:
@@ -150,9 +148,9 @@ class DroneBatch:
         dt = self.dt
         for _ in range(self.substeps):
             if mode == "ctbr":
-                ctbr_command(P, K, self.cmd, self.omega_b, self.thrust_sp)
+                ctbr_command(P, K, dt, self.cmd, self.omega_b, self.mem, self.thrust_sp)
             elif mode == "attitude":
-                attitude_command(P, K, self.cmd, self.quat_w, self.omega_b, self.thrust_sp)
+                attitude_command(P, K, dt, self.cmd, self.quat_w, self.omega_b, self.mem, self.thrust_sp)
             elif mode in ("velocity", "position"):
                 if mode == "velocity":
                     self.target[:, 0:3] = self.pos_w  # no position error: the set-point is the velocity
@@ -168,7 +166,7 @@ class DroneBatch:
                     self.target,
                     self._payload,
                     self._armed,
-                    self.vel_int,
+                    self.mem,
                     self.thrust_sp,
                 )
             rotor_forces(
@@ -179,7 +177,7 @@ class DroneBatch:
                 self.pos_w,
                 self.quat_w,
                 self.vel_w,
-                self._no_rates,
+                self.omega_b,
                 self._wind,
                 False,
                 self.thrust,
@@ -198,13 +196,14 @@ class DroneBatch:
         self.quat_w[idx] = _rpy_quat(rpy)
         self.vel_w[idx] = 0.0
         self.omega_b[idx] = 0.0
-        self.omega_rotor[idx] = self.w_hover
-        self.thrust_sp[idx] = self.t_hover / 4.0
-        self.thrust[idx] = self.t_hover / 4.0
-        self.vel_int[idx] = 0.0
+        nr = self.nr
+        self.omega_rotor[idx, :nr] = self.w_hover
+        self.thrust_sp[idx, :nr] = self.t_hover / nr
+        self.thrust[idx, :nr] = self.t_hover / nr
+        self.mem[idx] = 0.0
         self.cmd[idx] = 0.0
         self.target[idx, 0:3] = self.pos_w[idx]
-        self.target[idx, 3:7] = 0.0
+        self.target[idx, 3:] = 0.0
         self.xfrc[idx] = 0.0
         qacc = self.data.qacc_warmstart.reshape(self.n, 6)
         qacc[idx] = 0.0
@@ -253,7 +252,6 @@ def build_model(
         spec.visual.headlight.ambient = [0.4, 0.4, 0.4]
         ground.rgba = [0.55, 0.6, 0.55, 1.0]
     hx, hy, hz = af.half_size
-    a = af.arm / math.sqrt(2)
     for i, o in enumerate(origins):
         body = spec.worldbody.add_body(name=f"drone{i}", pos=[o[0], o[1], 1.0])
         body.mass = af.mass
@@ -269,11 +267,11 @@ def build_model(
             type=mujoco.mjtGeom.mjGEOM_BOX, size=[hx, hy, hz], mass=0, rgba=[0.15, 0.15, 0.18, 1]
         )
         box.contype, box.conaffinity = 0, 0
-        for rx, ry in ROTOR_XY:
+        for rx, ry in af.rotors()[0]:
             disc = body.add_geom(
                 type=mujoco.mjtGeom.mjGEOM_CYLINDER,
                 size=[af.rotor_radius, 0.002, 0],
-                pos=[rx * a, ry * a, hz],
+                pos=[rx, ry, hz],
                 mass=0,
                 rgba=[0.8, 0.8, 0.85, 0.6],
             )

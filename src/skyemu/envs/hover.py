@@ -1,7 +1,10 @@
 """``skyemu/Hover-v0``: gym-pybullet-drones' ``HoverAviary`` task on skyemu's batched flight core.
 
 Task (as HoverAviary defines it): a Crazyflie 2.x starts at rest at (0, 0, 0.1125) m, level; physics
-240 Hz, agent 30 Hz (8 physics steps per action); target p* = (0, 0, 1) m.
+240 Hz, agent 30 Hz (8 physics steps per action); target p* = (0, 0, 1) m. The drone is skyemu's
+``crazyflie2`` airframe preset flown by HoverAviary's plant (``plant="pyb"``: rotor speeds follow the
+command at once, no drag, as gym-pybullet-drones' ``Physics.PYB``); ``plant="preset"`` turns on the preset's
+72 ms motor lag and rotor drag (:data:`PLANTS`).
 
 * Observation: float32 (12 + 15·A,): position (m, sub-env frame), roll, pitch, yaw (rad), velocity
   (m/s), angular velocity (rad/s, world) — then the last 15 actions (half a second at 30 Hz), oldest
@@ -37,28 +40,26 @@ from skyemu.envs._kernels import episode_uniform, kinematic_obs
 from skyemu.envs.core import MODE_DIM, MODES, ActionScale, DroneBatch
 from skyemu.envs.render import BatchRenderer
 from skyemu.model.airframe import Airframe, airframe
+from skyemu.model.airframes import preset_features
 from skyemu.scenario.schema import DroneFeatures
 
-#: Crazyflie 2.x (gym-pybullet-drones' cf2x.urdf: 27 g, arm 39.7 mm, k_f = 3.16e-10 N/rpm²,
-#: k_m = 7.94e-12 N·m/rpm², thrust-to-weight 2.25, 30 km/h, J = diag(1.4, 1.4, 2.17)·10⁻⁵ kg·m²).
-CRAZYFLIE2 = {
-    "unladenWeight": 0.027,
-    "armLength": 0.0397,
-    "rotorRadius": 0.0231,
-    "maxThrust": 2.25 * 0.027 * 9.81,
-    "propellerMaxRPM": 21714.0,
-    "torqueToThrust": 7.94e-12 / 3.16e-10,
-    "motorTimeConstant": 0.02,
-    "maxSpeedManufacturer": 30 / 3.6,
-    "maximumTiltAngle": 30.0,
-    "maxClimbRate": 2.0,
-    "maxDescentRate": 2.0,
-    "maxBatteryCapacity": 250.0,
-    "batteryVoltage": 3.7,
-    "approxMaxFlightTime": 7.0,
-    "avionicsPower": 0.5,
+#: Crazyflie 2.x: skyemu's airframe preset ``crazyflie2`` (skyemu.scenario.airframes; from gym-pybullet-drones'
+#: cf2x.urdf: 27 g, arm 39.7 mm, k_f 3.16e-10 N/rpm², k_m 7.94e-12 N·m/rpm², thrust-to-weight 2.25,
+#: J = diag(1.4, 1.4, 2.17)·10⁻⁵ kg·m², rotor drag; motor time constant 72 ms after RotorPy).
+CRAZYFLIE2_PRESET = "crazyflie2"
+
+#: The plants Hover-v0 can fly, as playerFeatures applied over the preset (``plant=``):
+#:
+#: * ``"pyb"`` (default): gym-pybullet-drones' ``Physics.PYB``, the plant HoverAviary uses — the rotor
+#:   speeds follow the command within the physics step (BaseAviary applies k_f·rpm² of the action at every
+#:   PyBullet step: no motor dynamics) and no aerodynamic drag. skyemu's motor model takes its shortest
+#:   time constant, 0.1 ms: 1 − exp(−(1/240)/10⁻⁴) rounds to 1, so ω equals the command at every step.
+#: * ``"preset"``: the ``crazyflie2`` preset exactly as a scenario with ``"airframe": "crazyflie2"`` flies it
+#:   (72 ms motor lag, rotor H-force drag).
+PLANTS: dict[str, dict[str, Any]] = {
+    "pyb": {"motorTimeConstant": 1e-4, "rotorDrag": 0.0, "rotorDragZ": 0.0},
+    "preset": {},
 }
-CRAZYFLIE2_INERTIA = (1.4e-5, 1.4e-5, 2.17e-5)
 
 PHYSICS_HZ = 240
 AGENT_HZ = 30
@@ -69,13 +70,20 @@ BUFFER = AGENT_HZ // 2  #: actions kept in the observation (half a second)
 N_KIN = 12
 
 
-def crazyflie_airframe(features: dict[str, Any] | None = None) -> Airframe:
-    """The Crazyflie 2.x airframe (``features`` override :data:`CRAZYFLIE2` keys)."""
-    f = DroneFeatures(**{**CRAZYFLIE2, **(features or {})})
-    af = airframe(f)
-    if not features or "armLength" not in features:
-        af = replace(af, inertia=CRAZYFLIE2_INERTIA, half_size=(0.045, 0.045, 0.0125))
-    return af
+def crazyflie_features(plant: str = "pyb", features: dict[str, Any] | None = None) -> dict[str, Any]:
+    """playerFeatures of Hover-v0's Crazyflie: the ``crazyflie2`` preset, then the ``plant``'s keys
+    (:data:`PLANTS`), then ``features`` — the same dict a scenario entry ``{"airframe": "crazyflie2",
+    "playerFeatures": ...}`` would hold."""
+    if plant not in PLANTS:
+        raise ValueError(f"plant {plant!r}: use one of {', '.join(PLANTS)}")
+    return {**preset_features(CRAZYFLIE2_PRESET), **PLANTS[plant], **(features or {})}
+
+
+def crazyflie_airframe(features: dict[str, Any] | None = None, plant: str = "pyb") -> Airframe:
+    """The Crazyflie 2.x airframe of :func:`crazyflie_features`, with HoverAviary's collision half-height
+    (12.5 mm: the start height and the ground contact depend on it)."""
+    f = DroneFeatures(**crazyflie_features(plant, features))
+    return replace(airframe(f), half_size=(0.045, 0.045, 0.0125))
 
 
 class HoverBatch:
@@ -84,6 +92,8 @@ class HoverBatch:
     Args:
         n: sub-environments. action: mode (``MODES``). init_noise: see module docstring.
         features: playerFeatures overriding the Crazyflie's. scale: action scaling.
+        plant: ``"pyb"`` (HoverAviary's instant motors, no drag; the default) or ``"preset"`` (the
+            ``crazyflie2`` preset's 72 ms motor lag and rotor drag), see :data:`PLANTS`.
     """
 
     def __init__(
@@ -93,11 +103,12 @@ class HoverBatch:
         init_noise: float = 0.0,
         features: dict[str, Any] | None = None,
         scale: ActionScale | None = None,
+        plant: str = "pyb",
     ) -> None:
         if action not in MODES:
             raise ValueError(f"unknown action mode {action!r}; choose one of {', '.join(MODES)}")
         self.core = DroneBatch(
-            crazyflie_airframe(features), n, action, PHYSICS_HZ, PHYSICS_HZ // AGENT_HZ, scale=scale
+            crazyflie_airframe(features, plant), n, action, PHYSICS_HZ, PHYSICS_HZ // AGENT_HZ, scale=scale
         )
         self.n = n
         self.adim = MODE_DIM[action]
@@ -181,7 +192,8 @@ class HoverEnv(gym.Env):
         action: ``rotor`` (default), ``rotor1d``, ``ctbr``, ``attitude``, ``velocity`` or ``position``.
         init_noise: start-state spread (0 = HoverAviary's fixed start). render_mode: None, ``rgb_array``
             (offscreen MuJoCo camera) or ``human`` (the viser web viewer). features: playerFeatures
-            overriding the Crazyflie's. scale: :class:`~skyemu.envs.core.ActionScale`.
+            overriding the Crazyflie's. scale: :class:`~skyemu.envs.core.ActionScale`. plant: ``"pyb"``
+            (HoverAviary's plant, the default) or ``"preset"`` (motor lag and rotor drag), :data:`PLANTS`.
     """
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": AGENT_HZ}  # noqa: RUF012
@@ -193,10 +205,11 @@ class HoverEnv(gym.Env):
         render_mode: str | None = None,
         features: dict[str, Any] | None = None,
         scale: ActionScale | None = None,
+        plant: str = "pyb",
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode {render_mode!r}: use None, 'rgb_array' or 'human'")
-        self.task = HoverBatch(1, action, init_noise, features, scale)
+        self.task = HoverBatch(1, action, init_noise, features, scale, plant)
         self.observation_space, self.action_space = self.task.spaces()
         self.render_mode = render_mode
         self._renderer: BatchRenderer | None = None
@@ -264,7 +277,7 @@ class HoverVectorEnv(VectorEnv):
     returns that sub-env's reset observation with reward 0 and its action ignored), ``"same_step"``
     (reset at once; the last observation in ``infos["final_obs"]``, mask ``infos["_final_obs"]``) or
     ``"disabled"`` (reset with ``reset(options={"reset_mask": mask})``).
-    Seeding: ``reset(seed=s)`` seeds sub-env k with ``s + k``.
+    Seeding: ``reset(seed=s)`` seeds sub-env k with ``s + k``. Other arguments as :class:`HoverEnv`.
     """
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": AGENT_HZ, "autoreset_mode": None}  # noqa: RUF012
@@ -278,13 +291,14 @@ class HoverVectorEnv(VectorEnv):
         features: dict[str, Any] | None = None,
         scale: ActionScale | None = None,
         autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
+        plant: str = "pyb",
     ) -> None:
         if num_envs < 1:
             raise ValueError(f"num_envs must be ≥ 1 (got {num_envs})")
         self.autoreset_mode = _autoreset_mode(autoreset_mode)
         self.metadata = {**self.metadata, "autoreset_mode": self.autoreset_mode}
         self.num_envs = num_envs
-        self.task = HoverBatch(num_envs, action, init_noise, features, scale)
+        self.task = HoverBatch(num_envs, action, init_noise, features, scale, plant)
         self.single_observation_space, self.single_action_space = self.task.spaces()
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)

@@ -7,8 +7,9 @@ env keeps its own mission book); cars, sensors and the network run as in a norma
 
 Action modes (per component in [−1, 1]): ``velocity`` (world velocity set-point, × ``max_velocity``;
 the default), ``position`` (set-point offset from the current position, × ``position_range`` m), and the
-lower modes ``ctbr``, ``attitude`` and ``rotor`` (as in :mod:`skyemu.envs.core`; they replace the run's
-``control`` stage with the env's kernels, batched over all drones).
+lower modes ``ctbr``, ``attitude`` and ``rotor`` (as in :mod:`skyemu.envs.core`; the env fills the run's
+``control`` tick slot with its kernels, ``sim.fill("control", ..., replace=True)``, batched over all drones:
+the stage list is unchanged, the cascade just does not run).
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from skyemu.control.multirotor import K_POS_XY, K_POS_Z, MAX_RATE_RP
+from skyemu.control.multirotor import MAX_RATE_RP, gains_for
 from skyemu.envs._kernels import attitude_command, ctbr_command, kinematic_obs, rotor_command
 from skyemu.ext.contracts import RadioView, TrafficView
 from skyemu.model.arrays import B_CUTOFF_SOC, MAX_SPEED, MAX_THRUST, MAX_TILT, MAX_YAW_RATE
@@ -95,6 +96,10 @@ class SimDrive:
         self.nd = self.model.n_drones
         if self.nd == 0:
             raise ValueError("the scenario has no drone: the agents are its drones")
+        if mode == "rotor" and any(af.n_rotors != 4 for af in self.model.airframes):
+            raise ValueError(
+                "action mode 'rotor' needs quadrotors (4 rotor speeds); use 'ctbr' for other frames"
+            )
         self.every = max(1, round(1.0 / (agent_hz * scenario.physics.timestep)))
         self.agent_dt = self.every * scenario.physics.timestep
         self.max_velocity = float(max_velocity)
@@ -128,11 +133,13 @@ class SimDrive:
         self.sim = Simulation(self.scenario, record=False, seed=seed, model=self.model, options=options)
         self.cmd[:] = 0.0
         self._lower = self.mode in ("ctbr", "attitude", "rotor")
-        if self._lower:
-            for s in self.sim.stages:
-                if s.name == "control":
-                    s.fn = self._control_lower
+        if self._lower:  # the env's kernels take over the control slot (skyemu.sim.tick: `control`)
+            self.sim.fill("control", self._control_lower, replace=True)
         st = self.sim.state
+        dtc = self.sim.control_every * self.sim.dt
+        g = [gains_for(st.P, i, self.sim.gains, dtc) for i in range(self.nd)]
+        self._k_pos = np.array([x[10] for x in g])  # position-loop gains (linear region), 1/s
+        self._k_pos_z = np.array([x[13] for x in g])
         self.energy0 = st.energy_used_j.copy()
         self.collisions0 = st.collisions[: self.nd].copy()
         self._sent0, self._deliv0 = self._net_counts()
@@ -140,16 +147,23 @@ class SimDrive:
         self.sim.step(1)
 
     def _control_lower(self) -> None:
+        """The ``control`` slot in the lower modes: the agent's commands → thrust set-points (D, MAX_ROTORS),
+        through the cascade's rate (and attitude) loop; its memory is the state's cascade memory
+        ``vel_int`` (D, N_MEM), which the cascade no longer writes. Disarmed drones: no thrust, memory
+        cleared (as the cascade does)."""
         sim = self.sim
         st = sim.state
         m = self.mode
+        dtc = sim.control_every * sim.dt
         if m == "rotor":
             rotor_command(st.P, sim.g, self.cmd, 1.0, st.thrust_sp)  # ω = ω_hover·(1 + a)
         elif m == "ctbr":
-            ctbr_command(st.P, sim.gains, self.cmd, st.omega_b, st.thrust_sp)
+            ctbr_command(st.P, sim.gains, dtc, self.cmd, st.omega_b, st.vel_int, st.thrust_sp)
         else:
-            attitude_command(st.P, sim.gains, self.cmd, st.quat_w, st.omega_b, st.thrust_sp)
-        st.thrust_sp[~st.armed] = 0.0
+            attitude_command(st.P, sim.gains, dtc, self.cmd, st.quat_w, st.omega_b, st.vel_int, st.thrust_sp)
+        off = ~st.armed
+        st.thrust_sp[off] = 0.0
+        st.vel_int[off] = 0.0
 
     def act(self, actions: np.ndarray, alive: np.ndarray) -> None:
         """Set the drones' commands from (D, dim) actions in [−1, 1]; ``alive`` (D,) bool (others hover
@@ -162,10 +176,10 @@ class SimDrive:
         m = self.mode
         if m == "velocity":
             v = a * np.minimum(P[:, MAX_SPEED], self.max_velocity)[:, None]
-            k = self.sim.gains
-            # a lead point v/k ahead: the cascade's P term then asks exactly v (and the drone arms)
-            tgt[:nd, 0:2] = st.pos_w[:, 0:2] + v[:, 0:2] / k[K_POS_XY]
-            tgt[:nd, 2] = st.pos_w[:, 2] + v[:, 2] / k[K_POS_Z]
+            # a lead point v/k ahead: the cascade's P term then asks v (exactly while in its linear region
+            # below the braking limit), and the drone arms
+            tgt[:nd, 0:2] = st.pos_w[:, 0:2] + v[:, 0:2] / self._k_pos[:, None]
+            tgt[:nd, 2] = st.pos_w[:, 2] + v[:, 2] / self._k_pos_z
             tgt[:nd, 3:6] = 0.0
         elif m == "position":
             tgt[:nd, 0:3] = st.pos_w + a * self.position_range

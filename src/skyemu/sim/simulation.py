@@ -276,13 +276,18 @@ class Simulation:
         return self.pacer
 
     # ------------------------------------------------------------------------------------ the tick
-    def fill(self, name: str, fn: Callable[[], None], rate_hz: float | None = None) -> Stage:
+    def fill(
+        self, name: str, fn: Callable[[], None], rate_hz: float | None = None, *, replace: bool = False
+    ) -> Stage:
         """Fill tick slot ``name`` (:data:`~skyemu.sim.tick.TICK`) with ``fn()``. Slots of rate ``own`` run
         at ``rate_hz`` (default: every step); the others at their declared rate (``rate_hz`` must be None).
-        A slot takes one function; ValueError for an unknown or already filled slot."""
+        A slot takes one function; ValueError for an unknown or already filled slot, unless ``replace``:
+        then ``fn`` takes the slot over (same name, place and rate; the previous function no longer runs),
+        e.g. the learning envs' low-level action modes fill the core's ``control`` slot with their own
+        rate-loop kernels."""
         s = slot(name)
-        if name in self._filled:
-            raise ValueError(f"tick slot {name!r} is already filled")
+        if name in self._filled and not replace:
+            raise ValueError(f"tick slot {name!r} is already filled (pass replace=True to take it over)")
         if s.rate == "own":
             every = 1 if rate_hz is None else self.every(rate_hz)
         elif rate_hz is not None:
