@@ -205,6 +205,46 @@ def test_bad_arguments_name_the_fix() -> None:
         HoverVectorEnv(num_envs=2, autoreset_mode="sometimes")
     with pytest.raises(ValueError, match="render_mode"):
         HoverEnv(render_mode="window")
+    with pytest.raises(ValueError, match=r"plant 'bullet'.*pyb, preset"):
+        HoverEnv(plant="bullet")
+
+
+def test_hover_flies_the_scenario_crazyflie2() -> None:
+    """Hover-v0's drone is the airframe a scenario with ``"airframe": "crazyflie2"`` compiles to, but for
+    HoverAviary's collision half-height; the default "pyb" plant is that airframe with instant motors and no
+    rotor drag (a scenario cannot ask for those: its timestep rule wants motors slower than the control
+    period, which the envs' batched core does not need)."""
+    from dataclasses import replace
+
+    from skyemu.model.world import compile_world
+    from skyemu.scenario import from_dict
+
+    raw = {
+        "name": "cf",
+        "duration": 1,
+        "physics": {"timestep": 1 / 240, "controlRate": 240, "behaviorRate": 30, "telemetryRate": 30},
+        "players": [{"airframe": "crazyflie2"}],
+    }
+    scn, _ = from_dict(raw, source="<test>")
+    want = compile_world(scn).airframes[0]
+    preset = HoverEnv(plant="preset").task.core.af
+    assert preset == replace(want, half_size=(0.045, 0.045, 0.0125))
+    assert preset.mass == 0.027 and preset.inertia == (1.4e-5, 1.4e-5, 2.17e-5) and preset.tau_motor == 0.072
+    pyb = HoverEnv().task.core.af
+    instant = {"tau_motor": 1e-4, "tau_motor_down": 1e-4, "rotor_drag": 0.0, "rotor_drag_z": 0.0}
+    assert pyb == replace(preset, **instant)
+
+
+def test_pyb_plant_rotors_follow_the_command_within_a_step() -> None:
+    """HoverAviary's plant has no motor dynamics: one agent step after a speed change the rotors turn at the
+    commanded speed exactly; the preset's 72 ms lag is still on the way."""
+    for plant, settled in (("pyb", True), ("preset", False)):
+        env = HoverEnv(action="rotor1d", plant=plant)
+        env.reset(seed=0)
+        env.step(np.ones(1))
+        core = env.task.core
+        want = core.w_hover * 1.05
+        assert np.allclose(core.omega_rotor[0, :4], want, rtol=1e-12) == settled
 
 
 @pytest.mark.slow

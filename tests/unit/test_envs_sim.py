@@ -14,6 +14,7 @@ from skyemu.envs.delivery import DeliveryEnv
 from skyemu.envs.simdrive import SIM_MODES
 from skyemu.envs.waypoints import WaypointsEnv
 from skyemu.ext.contracts import TrafficView
+from skyemu.model.arrays import MAX_THRUST
 
 
 @pytest.mark.parametrize("mode", SIM_MODES)
@@ -138,3 +139,44 @@ def test_waypoints_human_render_serves_the_live_view(monkeypatch: pytest.MonkeyP
     assert ext.port > 0 and ext.frames > 0
     env.close()
     assert env.drive.sim is None
+
+
+def test_lower_modes_take_over_the_control_slot() -> None:
+    """The lower action modes fill the run's ``control`` slot (Simulation.fill(..., replace=True)): the
+    stage list is the same as in the cascade modes, and the thrust set-points are the env's (ctbr: the
+    commanded collective thrust split over the rotors), not the cascade's."""
+    names = {}
+    for mode in ("velocity", "ctbr"):
+        env = WaypointsEnv(action=mode)
+        env.reset(seed=0)
+        sim = env.drive.sim
+        names[mode] = sim.stage_names
+        if mode == "ctbr":
+            st = sim.state
+            T = 0.6 * st.P[0, MAX_THRUST]
+            env.step(np.array([2 * 0.6 - 1, 0.0, 0.0, 0.0], dtype=np.float32))
+            assert st.armed[0]
+            assert np.isclose(st.thrust_sp[0, :4].sum(), T, rtol=0.05)  # rate loop near zero rates
+        env.close()
+    assert names["ctbr"] == names["velocity"]
+
+
+def test_fill_replace_is_explicit() -> None:
+    from skyemu.sim import Simulation
+
+    env = WaypointsEnv()
+    with Simulation(env.drive.scenario, record=False, duration=0.1, model=env.drive.model) as sim:
+        with pytest.raises(ValueError, match=r"already filled \(pass replace=True"):
+            sim.fill("control", lambda: None)
+        ran: list[float] = []
+
+        def mine() -> None:
+            ran.append(sim.t)
+            sim.state.thrust_sp[:] = 0.125
+
+        before = sim.stage_names
+        sim.fill("control", mine, replace=True)
+        sim.step(2)
+        assert sim.stage_names == before and len(ran) >= 1
+        assert np.all(sim.state.thrust_sp == 0.125)  # the cascade (zero thrust while disarmed) did not run
+    env.close()
