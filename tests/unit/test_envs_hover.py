@@ -32,6 +32,28 @@ def test_make_by_id_and_module_prefix() -> None:
     assert vec.observation_space.shape == (8, 72)
 
 
+def test_module_prefixed_ids_work_without_importing_skyemu() -> None:
+    """In a fresh interpreter: Gymnasium 1.x does not load ``gymnasium.envs`` entry-point plugins, so the bare
+    id is unknown until skyemu.envs is imported; the module-prefixed id imports it (the supported way)."""
+    code = (
+        "import sys, gymnasium as gym\n"
+        "try:\n"
+        "    gym.make('skyemu/Hover-v0')\n"
+        "    print('bare id found')\n"
+        "except gym.error.Error as e:\n"
+        "    print('bare id unknown:', type(e).__name__)\n"
+        "assert 'skyemu' not in sys.modules\n"
+        "e = gym.make('skyemu.envs:skyemu/Hover-v0', action='ctbr')\n"
+        "v = gym.make_vec('skyemu.envs:skyemu/Hover-v0', num_envs=3, vectorization_mode='vector_entry_point')\n"
+        "w = gym.make('skyemu.envs:skyemu/Waypoints-v0')\n"
+        "print(e.unwrapped.task.core.mode, v.observation_space.shape, type(w.unwrapped).__name__)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, check=True)
+    lines = out.stdout.strip().splitlines()
+    assert lines[0] == "bare id unknown: NamespaceNotFound"  # Gymnasium 1.x: no plugin loading
+    assert lines[-1] == "ctbr (3, 72) WaypointsEnv"
+
+
 def _rollout(env: HoverEnv, seed: int, actions: np.ndarray) -> np.ndarray:
     obs = [env.reset(seed=seed)[0]]
     for a in actions:
