@@ -44,11 +44,14 @@ def test_module_prefixed_ids_work_without_importing_skyemu() -> None:
         "    print('bare id unknown:', type(e).__name__)\n"
         "assert 'skyemu' not in sys.modules\n"
         "e = gym.make('skyemu.envs:skyemu/Hover-v0', action='ctbr')\n"
-        "v = gym.make_vec('skyemu.envs:skyemu/Hover-v0', num_envs=3, vectorization_mode='vector_entry_point')\n"
+        "v = gym.make_vec('skyemu.envs:skyemu/Hover-v0', num_envs=3,\n"
+        "                 vectorization_mode='vector_entry_point')\n"
         "w = gym.make('skyemu.envs:skyemu/Waypoints-v0')\n"
         "print(e.unwrapped.task.core.mode, v.observation_space.shape, type(w.unwrapped).__name__)\n"
     )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, check=True)
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=300, check=True
+    )
     lines = out.stdout.strip().splitlines()
     assert lines[0] == "bare id unknown: NamespaceNotFound"  # Gymnasium 1.x: no plugin loading
     assert lines[-1] == "ctbr (3, 72) WaypointsEnv"
@@ -144,7 +147,7 @@ def test_hover_rotor_speed_holds_and_full_speed_climbs() -> None:
     assert abs(o[2] - o0[2]) < 1e-6  # hover speed balances the weight exactly
     for _ in range(15):
         o, *_ = env.step(np.ones(1))
-    # +5 % speed = +10.25 % thrust: a = 0.1025 g ≈ 1.0 m/s² at once (HoverAviary's plant) → 0.5 m/s after 0.5 s
+    # +5 % speed = +10.25 % thrust: a = 0.1025 g ≈ 1.0 m/s² at once (HoverAviary's plant): 0.5 m/s in 0.5 s
     assert 0.47 < o[8] < 0.52
 
 

@@ -33,7 +33,7 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from skyemu.envs.simdrive import SIM_MODE_DIM, SimDrive, _viewer_options, agent_scenario, resolve_scenario
+from skyemu.envs.simdrive import SIM_MODE_DIM, SimDrive, city_world, lidar_quad
 from skyemu.scenario.schema import PAD_THICKNESS
 
 DELIVERY_REWARD = 10.0
@@ -54,54 +54,16 @@ def builtin_scenario() -> dict[str, Any]:
         pads.append({"name": f"pickup{k + 1}", "kind": "pickup", "pos": [x, y, 0.0]})
     for k, (x, y) in enumerate([(250, 250), (250, 110), (180, 250)]):
         pads.append({"name": f"customer{k + 1}", "kind": "customer", "pos": [x, y, 0.0]})
+    players = lidar_quad(2.0, 40.0, 25.0, 10000, (30.0, 32, 8, 160.0))
+    players["communicationFeatures"] = {"scriptName": "VehicleCommunication"}
+    stations = [{"name": "bs0", "pos": [15.0, 250.0, 0.0], "mastHeight": 20.0}]
     return {
         "name": "delivery",
         "duration": 3600,
         "seed": 0,
-        "world": {
-            "size": [260, 260],
-            "origin": [0, 0],
-            "city": {
-                "seed": 11,
-                "blocksX": 3,
-                "blocksY": 3,
-                "blockSize": 50.0,
-                "streetWidth": 20.0,
-                "buildingsPerBlock": 4,
-                "minHeight": 8.0,
-                "maxHeight": 30.0,
-                "treeSpacing": 0.0,
-                "origin": [30.0, 30.0],
-            },
-            "pads": pads,
-            "baseStations": [{"name": "bs0", "pos": [15.0, 250.0, 0.0], "mastHeight": 20.0}],
-        },
+        "world": city_world(260.0, 11, 50.0, 30.0, pads, baseStations=stations),
         "spawn": [{"group": "A", "pads": ["hub1", "hub2", "hub3"]}],
-        "players": [
-            {
-                "prefabName": "prefabDrone1CameraLidar",
-                "group": "A",
-                "playerFeatures": {
-                    "unladenWeight": 2.0,
-                    "maxThrust": 40.0,
-                    "maxSpeedManufacturer": 12.0,
-                    "maximumTiltAngle": 25.0,
-                    "propellerMaxRPM": 10000,
-                    "maxAltitude": 60.0,
-                },
-                "algorithmScripts": ["DronePIDControlled"],
-                "lidarFeatures": {
-                    "lidarRange": 30.0,
-                    "numRaysHorizontal": 32,
-                    "numRaysVertical": 1,
-                    "pointsPerSecond": 160.0,
-                    "sectors": 8,
-                    "mount": "level",
-                    "logRate": 0,
-                },
-                "communicationFeatures": {"scriptName": "VehicleCommunication"},
-            }
-        ],
+        "players": [players],
         "network": {
             "mode": "sim",
             "tickRate": 5.0,
@@ -139,12 +101,10 @@ class DeliveryEnv(ParallelEnv):
         energy_cost: float = 0.1,
         render_mode: str | None = None,
     ) -> None:
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode {render_mode!r}: use None, 'rgb_array' or 'human'")
         raw = builtin_scenario() if isinstance(scenario, str) and scenario == "delivery" else scenario
-        scn = agent_scenario(resolve_scenario(raw))
-        self.drive = SimDrive(scn, action, agent_hz, max_velocity, viewer=_viewer_options(render_mode))
+        self.drive = SimDrive.for_env(raw, action, agent_hz, max_velocity, render_mode, (120.0, -45.0, 135.0))
         d = self.drive
+        scn = d.scenario
         self.possible_agents = list(d.model.names[: d.nd])
         self.agents: list[str] = []
         self.render_mode = render_mode
@@ -156,7 +116,6 @@ class DeliveryEnv(ParallelEnv):
         self.obs_dim = 12 + 2 + self.S + 3 + self.n_stations + 1
         self._book = self._mission_book(scn)
         self._adim = SIM_MODE_DIM[action]
-        self._renderer: Any = None
 
     # --------------------------------------------------------------------------------------- missions
     def _mission_book(self, scn: Any) -> list[list[tuple[np.ndarray, np.ndarray]]]:
@@ -308,23 +267,10 @@ class DeliveryEnv(ParallelEnv):
         return self._observe()
 
     def render(self) -> np.ndarray | None:
-        if self.render_mode != "rgb_array":  # "human": the viewer extension draws as the simulation runs
-            return None
-        import mujoco
-
-        if self._renderer is None:
-            self._renderer = mujoco.Renderer(self.drive.model.mj, 480, 640)
-            self._cam = mujoco.MjvCamera()
-            self._cam.distance, self._cam.elevation, self._cam.azimuth = 120.0, -45.0, 135.0
-        self._cam.lookat[:] = self.drive.sim.state.pos_w.mean(axis=0)
-        self._renderer.update_scene(self.drive.sim.state.data, self._cam)
-        return self._renderer.render().copy()
+        return self.drive.frame(self.drive.sim.state.pos_w.mean(axis=0))
 
     def close(self) -> None:
         self.drive.close()
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
 
 
 def parallel_env(scenario: Any = "delivery", **kwargs: Any) -> DeliveryEnv:

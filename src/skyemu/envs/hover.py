@@ -43,9 +43,10 @@ from skyemu.model.airframe import Airframe, airframe
 from skyemu.model.airframes import preset_features
 from skyemu.scenario.schema import DroneFeatures
 
-#: Crazyflie 2.x: skyemu's airframe preset ``crazyflie2`` (skyemu.scenario.airframes; from gym-pybullet-drones'
-#: cf2x.urdf: 27 g, arm 39.7 mm, k_f 3.16e-10 N/rpm², k_m 7.94e-12 N·m/rpm², thrust-to-weight 2.25,
-#: J = diag(1.4, 1.4, 2.17)·10⁻⁵ kg·m², rotor drag; motor time constant 72 ms after RotorPy).
+#: Crazyflie 2.x: skyemu's airframe preset ``crazyflie2`` (skyemu.scenario.airframes; from
+#: gym-pybullet-drones' cf2x.urdf: 27 g, arm 39.7 mm, k_f 3.16e-10 N/rpm², k_m 7.94e-12 N·m/rpm²,
+#: thrust-to-weight 2.25, J = diag(1.4, 1.4, 2.17)·10⁻⁵ kg·m², rotor drag; motor time constant 72 ms
+#: after RotorPy).
 CRAZYFLIE2_PRESET = "crazyflie2"
 
 #: The plants Hover-v0 can fly, as playerFeatures applied over the preset (``plant=``):
@@ -185,7 +186,28 @@ def _seed_of(seed: int | None, rng: np.random.Generator) -> int:
     return int(seed) if seed is not None else int(rng.integers(0, 2**62))
 
 
-class HoverEnv(gym.Env):
+class _Rendering:
+    """``render()`` of the Hover envs (single and vector): sub-env 0's drone; the renderer is made on use."""
+
+    render_mode: str | None
+    task: HoverBatch
+    _renderer: BatchRenderer | None
+
+    def render(self) -> np.ndarray | None:
+        """(480, 640, 3) uint8 frame (``rgb_array``), or an update of the web view (``human``: None)."""
+        if self.render_mode is None:
+            return None
+        if self._renderer is None:
+            self._renderer = BatchRenderer(self.task.core, self.render_mode)
+        return self._renderer.render(0)
+
+    def _close_renderer(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+
+class HoverEnv(_Rendering, gym.Env):
     """``skyemu/Hover-v0``, one drone (see the module docstring for spaces, reward and limits).
 
     Args:
@@ -237,17 +259,8 @@ class HoverEnv(gym.Env):
             self.render()
         return self.task.obs[0].astype(np.float32), float(r[0]), bool(te[0]), bool(tr[0]), {}
 
-    def render(self) -> np.ndarray | None:
-        if self.render_mode is None:
-            return None
-        if self._renderer is None:
-            self._renderer = BatchRenderer(self.task.core, self.render_mode)
-        return self._renderer.render(0)
-
     def close(self) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
+        self._close_renderer()
 
 
 _AUTORESET = {
@@ -270,7 +283,7 @@ def _autoreset_mode(mode: str | AutoresetMode) -> AutoresetMode:
     return _AUTORESET[key]
 
 
-class HoverVectorEnv(VectorEnv):
+class HoverVectorEnv(_Rendering, VectorEnv):
     """``num_envs`` Hover sub-environments as drones of one batched simulation (no loop over sub-envs).
 
     Autoreset: ``autoreset_mode`` ``"next_step"`` (Gymnasium's default: the step after an episode ends
@@ -359,14 +372,5 @@ class HoverVectorEnv(VectorEnv):
             self.render()
         return t.obs.astype(np.float32), reward, terminated, truncated, infos
 
-    def render(self) -> np.ndarray | None:
-        if self.render_mode is None:
-            return None
-        if self._renderer is None:
-            self._renderer = BatchRenderer(self.task.core, self.render_mode)
-        return self._renderer.render(0)
-
     def close_extras(self, **kwargs: Any) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
+        self._close_renderer()

@@ -69,6 +69,57 @@ def agent_scenario(scn: Scenario) -> Scenario:
     return scn.model_copy(update=upd)
 
 
+def city_world(
+    size: float, city_seed: int, block: float, max_height: float, pads: list[dict[str, Any]], **extra: Any
+) -> dict[str, Any]:
+    """The ``world`` section of the built-in scenarios: a ``size`` × ``size`` m square with a 3 × 3-block
+    procedural city (blocks ``block`` m, streets 20 m, four buildings of 8 m to ``max_height`` m per block,
+    no trees, starting at (30, 30) m), the given pads and ``extra`` keys (e.g. ``baseStations``)."""
+    city = {
+        "seed": city_seed,
+        "blocksX": 3,
+        "blocksY": 3,
+        "blockSize": block,
+        "streetWidth": 20.0,
+        "buildingsPerBlock": 4,
+        "minHeight": 8.0,
+        "maxHeight": max_height,
+        "treeSpacing": 0.0,
+        "origin": [30.0, 30.0],
+    }
+    return {"size": [size, size], "origin": [0, 0], "city": city, "pads": pads, **extra}
+
+
+def lidar_quad(
+    mass_kg: float, max_thrust_n: float, tilt_deg: float, max_rpm: float, lidar: tuple[float, int, int, float]
+) -> dict[str, Any]:
+    """A player entry of the built-in scenarios: a quad of group ``A`` (12 m/s, 60 m ceiling) flown by the
+    agent, with a level LiDAR ``lidar`` = (range m, rays, sectors, points/s), not logged."""
+    rng, rays, sectors, pps = lidar
+    return {
+        "prefabName": "prefabDrone1CameraLidar",
+        "group": "A",
+        "playerFeatures": {
+            "unladenWeight": mass_kg,
+            "maxThrust": max_thrust_n,
+            "maxSpeedManufacturer": 12.0,
+            "maximumTiltAngle": tilt_deg,
+            "propellerMaxRPM": max_rpm,
+            "maxAltitude": 60.0,
+        },
+        "algorithmScripts": ["DronePIDControlled"],
+        "lidarFeatures": {
+            "lidarRange": rng,
+            "numRaysHorizontal": rays,
+            "numRaysVertical": 1,
+            "pointsPerSecond": pps,
+            "sectors": sectors,
+            "mount": "level",
+            "logRate": 0,
+        },
+    }
+
+
 class SimDrive:
     """One :class:`Simulation` per episode over a world compiled once.
 
@@ -109,6 +160,34 @@ class SimDrive:
         self.cmd = np.zeros((self.nd, 4))
         self.obs_kin = np.zeros((self.nd, 12))
         self.lidar_sectors = self._lidar_sectors()
+        self.render_mode: str | None = None
+        self.camera = (25.0, -25.0, 135.0)
+        self._renderer: Any = None
+        self._cam: Any = None
+
+    @classmethod
+    def for_env(
+        cls,
+        scenario: Any,
+        mode: str,
+        agent_hz: float,
+        max_velocity: float,
+        render_mode: str | None,
+        camera: tuple[float, float, float],
+    ) -> SimDrive:
+        """The drive of a scenario env: ``scenario`` resolved (:func:`resolve_scenario`) and handed to the
+        agent (:func:`agent_scenario`); ``render_mode`` None, ``"rgb_array"`` (:meth:`frame`, offscreen
+        camera at ``camera`` = (distance m, elevation °, azimuth °)) or ``"human"`` (the live view).
+
+        Raises:
+            ValueError: an unknown render or action mode, a scenario that is none of the accepted forms.
+        """
+        if render_mode not in (None, "rgb_array", "human"):
+            raise ValueError(f"render_mode {render_mode!r}: use None, 'rgb_array' or 'human'")
+        scn = agent_scenario(resolve_scenario(scenario))
+        drive = cls(scn, mode, agent_hz, max_velocity, viewer=_viewer_options(render_mode))
+        drive.render_mode, drive.camera = render_mode, camera
+        return drive
 
     def _lidar_sectors(self) -> int:
         n = 0
@@ -123,7 +202,7 @@ class SimDrive:
         """A fresh simulation of the scenario with ``seed`` (nothing carries over from the last one)."""
         from skyemu.sim import Simulation
 
-        self.close()
+        self._end_episode()
         net = self.scenario.network
         options: dict[str, Any] = {"network": net.mode if net is not None and net.mode != "off" else "off"}
         if options["network"] == "emu":
@@ -273,7 +352,29 @@ class SimDrive:
             return np.zeros(self.nd), np.zeros(self.nd)
         return net.sent[: self.nd].astype(float), net.delivered[: self.nd].astype(float)
 
-    def close(self) -> None:
+    def frame(self, lookat: np.ndarray) -> np.ndarray | None:
+        """An (480, 640, 3) uint8 image of the offscreen camera looking at ``lookat`` (3,) m in
+        ``rgb_array`` mode; None otherwise (``human``: the viewer extension draws as the simulation runs)."""
+        if self.render_mode != "rgb_array":
+            return None
+        import mujoco
+
+        if self._renderer is None:
+            self._renderer = mujoco.Renderer(self.model.mj, 480, 640)
+            self._cam = mujoco.MjvCamera()
+            self._cam.distance, self._cam.elevation, self._cam.azimuth = self.camera
+        self._cam.lookat[:] = lookat
+        self._renderer.update_scene(self.sim.state.data, self._cam)
+        return self._renderer.render().copy()
+
+    def _end_episode(self) -> None:
         if self.sim is not None:
             self.sim.close()
             self.sim = None
+
+    def close(self) -> None:
+        """End the episode's simulation and release the renderer."""
+        self._end_episode()
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None

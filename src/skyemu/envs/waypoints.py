@@ -25,7 +25,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from skyemu.envs.simdrive import SIM_MODE_DIM, SimDrive, _viewer_options, agent_scenario, resolve_scenario
+from skyemu.envs.simdrive import SIM_MODE_DIM, SimDrive, city_world, lidar_quad
 
 GATE_REWARD = 10.0
 COLLISION_PENALTY = 10.0
@@ -33,52 +33,14 @@ COLLISION_PENALTY = 10.0
 
 def builtin_scenario() -> dict[str, Any]:
     """The default Waypoints scenario: a 3 × 3-block procedural city and one LiDAR quad on a hub pad."""
+    pads = [{"name": "hub", "kind": "hub", "pos": [15.0, 15.0, 0.0]}]
     return {
         "name": "waypoints",
         "duration": 3600,
         "seed": 0,
-        "world": {
-            "size": [300, 300],
-            "origin": [0, 0],
-            "city": {
-                "seed": 7,
-                "blocksX": 3,
-                "blocksY": 3,
-                "blockSize": 60.0,
-                "streetWidth": 20.0,
-                "buildingsPerBlock": 4,
-                "minHeight": 8.0,
-                "maxHeight": 35.0,
-                "treeSpacing": 0.0,
-                "origin": [30.0, 30.0],
-            },
-            "pads": [{"name": "hub", "kind": "hub", "pos": [15.0, 15.0, 0.0]}],
-        },
+        "world": city_world(300.0, 7, 60.0, 35.0, pads),
         "spawn": [{"group": "A", "pads": ["hub"]}],
-        "players": [
-            {
-                "prefabName": "prefabDrone1CameraLidar",
-                "group": "A",
-                "playerFeatures": {
-                    "unladenWeight": 1.5,
-                    "maxThrust": 30.0,
-                    "maxSpeedManufacturer": 12.0,
-                    "maximumTiltAngle": 30.0,
-                    "propellerMaxRPM": 11000,
-                    "maxAltitude": 60.0,
-                },
-                "algorithmScripts": ["DronePIDControlled"],
-                "lidarFeatures": {
-                    "lidarRange": 40.0,
-                    "numRaysHorizontal": 64,
-                    "numRaysVertical": 1,
-                    "pointsPerSecond": 640.0,
-                    "sectors": 16,
-                    "mount": "level",
-                    "logRate": 0,
-                },
-            }
-        ],
+        "players": [lidar_quad(1.5, 30.0, 30.0, 11000, (40.0, 64, 16, 640.0))],
     }
 
 
@@ -106,12 +68,11 @@ class WaypointsEnv(gym.Env):
         max_velocity: float = 5.0,
         render_mode: str | None = None,
     ) -> None:
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode {render_mode!r}: use None, 'rgb_array' or 'human'")
-        scn = agent_scenario(resolve_scenario(scenario if scenario is not None else builtin_scenario()))
+        raw = scenario if scenario is not None else builtin_scenario()
+        self.drive = SimDrive.for_env(raw, action, agent_hz, max_velocity, render_mode, (25.0, -25.0, 135.0))
+        scn = self.drive.scenario
         if scn.world is None:
             raise ValueError("Waypoints-v0 needs a scenario with a world section (buildings to fly between)")
-        self.drive = SimDrive(scn, action, agent_hz, max_velocity, viewer=_viewer_options(render_mode))
         self.n_gates = int(gates)
         self.gate_radius = float(gate_radius)
         self.max_steps = round(max_seconds * agent_hz)
@@ -119,7 +80,6 @@ class WaypointsEnv(gym.Env):
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(16 + S,), dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(SIM_MODE_DIM[action],), dtype=np.float32)
         self.render_mode = render_mode
-        self._renderer: Any = None
         w = scn.world
         self.lo = np.array([w.origin[0], w.origin[1]])
         self.hi = self.lo + np.array(w.size)
@@ -203,20 +163,7 @@ class WaypointsEnv(gym.Env):
         return self._obs(), float(reward), terminated, truncated, info
 
     def render(self) -> np.ndarray | None:
-        if self.render_mode != "rgb_array":  # "human": the viewer extension draws as the simulation runs
-            return None
-        import mujoco
-
-        if self._renderer is None:
-            self._renderer = mujoco.Renderer(self.drive.model.mj, 480, 640)
-            self._cam = mujoco.MjvCamera()
-            self._cam.distance, self._cam.elevation, self._cam.azimuth = 25.0, -25.0, 135.0
-        self._cam.lookat[:] = self.drive.sim.state.pos_w[0]
-        self._renderer.update_scene(self.drive.sim.state.data, self._cam)
-        return self._renderer.render().copy()
+        return self.drive.frame(self.drive.sim.state.pos_w[0])
 
     def close(self) -> None:
         self.drive.close()
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
