@@ -335,22 +335,48 @@ def cascade(
         wy = min(max(-math.copysign(_sqrt_law(abs(ery), k_att, 0.5 * al), ery) + bfy, -wmax), wmax)
         wz = -math.copysign(_sqrt_law(abs(erz), k_att_y, 0.5 * alz), erz) + bfz
         wz = min(max(wz, -P[i, MAX_YAW_RATE]), P[i, MAX_YAW_RATE])
-        # ---- rates -> torques: PID (D on the measured rate) + gyroscopic compensation ω × Jω
-        ox, oy, oz = omega_b[i, 0], omega_b[i, 1], omega_b[i, 2]
-        dox = (ox - mem[i, M_WPREV]) / dt
-        doy = (oy - mem[i, M_WPREV + 1]) / dt
-        doz = (oz - mem[i, M_WPREV + 2]) / dt
-        mem[i, M_WPREV], mem[i, M_WPREV + 1], mem[i, M_WPREV + 2] = ox, oy, oz
-        jx, jy, jz = P[i, IXX], P[i, IYY], P[i, IZZ]
-        ex_, ey_, ez_ = wx - ox, wy - oy, wz - oz
-        tx = jx * (kpr * ex_ + mem[i, M_RI] - kdr * dox) + (oy * jz * oz - oz * jy * oy)
-        ty = jy * (kpr * ey_ + mem[i, M_RI + 1] - kdr * doy) + (oz * jx * ox - ox * jz * oz)
-        tzq = jz * (kpy * ez_ + mem[i, M_RI + 2] - kdy * doz)
         # collective thrust = projection of the thrust vector on the current body z axis
         tc = max(fx * r02 + fy * r12 + fz * r22, 0.0)
-        flags = mix(P, i, tc, tx, ty, tzq, out_thrust)
-        sat_rp = (flags & (SAT_RP | SAT_THRUST)) != 0
-        sat_y = (flags & SAT_YAW) != 0
-        mem[i, M_RI] = _integrate(mem[i, M_RI], kir * ex_, dt, sat_rp, 0.3 * kpr)
-        mem[i, M_RI + 1] = _integrate(mem[i, M_RI + 1], kir * ey_, dt, sat_rp, 0.3 * kpr)
-        mem[i, M_RI + 2] = _integrate(mem[i, M_RI + 2], kiy * ez_, dt, sat_y, 0.3 * kpy)
+        rate_loop(P, i, dt, tc, wx, wy, wz, kpr, kdr, kir, kpy, kdy, kiy, omega_b, mem, out_thrust)
+
+
+@nb.njit(cache=True, inline="always")
+def rate_loop(
+    P: np.ndarray,
+    i: int,
+    dt: float,
+    thrust: float,
+    wx: float,
+    wy: float,
+    wz: float,
+    kpr: float,
+    kdr: float,
+    kir: float,
+    kpy: float,
+    kdy: float,
+    kiy: float,
+    omega_b: np.ndarray,
+    mem: np.ndarray,
+    out_thrust: np.ndarray,
+) -> None:
+    """The cascade's innermost stages for drone ``i``: body-rate set-point (wx, wy, wz) rad/s → torques (PID
+    with D on the measured rate, I with anti-windup, gyroscopic compensation ω × Jω) → mixer with collective
+    ``thrust`` N → ``out_thrust[i]`` per-rotor set-points, N. Gains as :func:`gains_for` returns them (they
+    multiply the inertia); ``mem[i]`` holds the previous rates and the integrators (updated). Also the entry
+    of the learning envs' low-level action modes (:mod:`skyemu.envs`)."""
+    ox, oy, oz = omega_b[i, 0], omega_b[i, 1], omega_b[i, 2]
+    dox = (ox - mem[i, M_WPREV]) / dt
+    doy = (oy - mem[i, M_WPREV + 1]) / dt
+    doz = (oz - mem[i, M_WPREV + 2]) / dt
+    mem[i, M_WPREV], mem[i, M_WPREV + 1], mem[i, M_WPREV + 2] = ox, oy, oz
+    jx, jy, jz = P[i, IXX], P[i, IYY], P[i, IZZ]
+    ex_, ey_, ez_ = wx - ox, wy - oy, wz - oz
+    tx = jx * (kpr * ex_ + mem[i, M_RI] - kdr * dox) + (oy * jz * oz - oz * jy * oy)
+    ty = jy * (kpr * ey_ + mem[i, M_RI + 1] - kdr * doy) + (oz * jx * ox - ox * jz * oz)
+    tzq = jz * (kpy * ez_ + mem[i, M_RI + 2] - kdy * doz)
+    flags = mix(P, i, thrust, tx, ty, tzq, out_thrust)
+    sat_rp = (flags & (SAT_RP | SAT_THRUST)) != 0
+    sat_y = (flags & SAT_YAW) != 0
+    mem[i, M_RI] = _integrate(mem[i, M_RI], kir * ex_, dt, sat_rp, 0.3 * kpr)
+    mem[i, M_RI + 1] = _integrate(mem[i, M_RI + 1], kir * ey_, dt, sat_rp, 0.3 * kpr)
+    mem[i, M_RI + 2] = _integrate(mem[i, M_RI + 2], kiy * ez_, dt, sat_y, 0.3 * kpy)

@@ -14,10 +14,9 @@ import math
 import numba as nb
 import numpy as np
 
-from skyemu.control.mixer import SAT_RP, SAT_THRUST, SAT_YAW, mix
-from skyemu.control.multirotor import M_RI, M_WPREV, _integrate, gains_for
+from skyemu.control.multirotor import gains_for, rate_loop
 from skyemu.dynamics.frames import quat_to_matrix
-from skyemu.model.arrays import IXX, IYY, IZZ, KF, MASS, N_ROT, OMEGA_MAX
+from skyemu.model.arrays import KF, MASS, N_ROT, OMEGA_MAX
 
 
 @nb.njit(cache=True)
@@ -57,25 +56,10 @@ def _rates_to_rotors(
     mem: np.ndarray,
     out: np.ndarray,
 ) -> None:
-    """The cascade's body-rate loop (PID, D on the measured rate, anti-windup I, gyroscopic term; gains from
-    :func:`skyemu.control.multirotor.gains_for`), then the mixer."""
+    """The cascade's body-rate loop and mixer (:func:`skyemu.control.multirotor.rate_loop`) with drone
+    ``i``'s gains (:func:`~skyemu.control.multirotor.gains_for`)."""
     kpr, kdr, kir, kpy, kdy, kiy = gains_for(P, i, K, dt)[0:6]
-    ox, oy, oz = omega_b[i, 0], omega_b[i, 1], omega_b[i, 2]
-    dox = (ox - mem[i, M_WPREV]) / dt
-    doy = (oy - mem[i, M_WPREV + 1]) / dt
-    doz = (oz - mem[i, M_WPREV + 2]) / dt
-    mem[i, M_WPREV], mem[i, M_WPREV + 1], mem[i, M_WPREV + 2] = ox, oy, oz
-    jx, jy, jz = P[i, IXX], P[i, IYY], P[i, IZZ]
-    ex, ey, ez = wx - ox, wy - oy, wz - oz
-    tx = jx * (kpr * ex + mem[i, M_RI] - kdr * dox) + (oy * jz * oz - oz * jy * oy)
-    ty = jy * (kpr * ey + mem[i, M_RI + 1] - kdr * doy) + (oz * jx * ox - ox * jz * oz)
-    tz = jz * (kpy * ez + mem[i, M_RI + 2] - kdy * doz)
-    flags = mix(P, i, thrust, tx, ty, tz, out)
-    sat_rp = (flags & (SAT_RP | SAT_THRUST)) != 0
-    sat_y = (flags & SAT_YAW) != 0
-    mem[i, M_RI] = _integrate(mem[i, M_RI], kir * ex, dt, sat_rp, 0.3 * kpr)
-    mem[i, M_RI + 1] = _integrate(mem[i, M_RI + 1], kir * ey, dt, sat_rp, 0.3 * kpr)
-    mem[i, M_RI + 2] = _integrate(mem[i, M_RI + 2], kiy * ez, dt, sat_y, 0.3 * kpy)
+    rate_loop(P, i, dt, thrust, wx, wy, wz, kpr, kdr, kir, kpy, kdy, kiy, omega_b, mem, out)
 
 
 @nb.njit(cache=True)
