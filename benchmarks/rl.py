@@ -7,14 +7,14 @@ and PyFlyt's ``QuadX-Hover-v4``, run by the python of a separate virtual environ
 (``--peer-python``, default ``/work/wt/peer-venv/bin/python`` or ``$SKYEMU_PEER_PYTHON``; set up with
 ``python3 -m venv DIR && DIR/bin/pip install PyFlyt`` — gym-pybullet-drones is not on PyPI: install its
 source with ``pip install --no-deps`` plus pybullet, gymnasium, scipy, transforms3d). Without that
-interpreter the peer row says ``"absent"``; a peer that is not installed in it is left out.
+interpreter the peer rows say ``"absent"``; a peer that is not installed in it is left out.
 Each configuration is measured ``--repeat`` times (default 3) for about ``--seconds`` wall seconds;
 the median is reported.
 
 Prints a JSON list: ``name``, ``n``, ``env_steps_per_s`` (plus ``runs``), then a summary row with the
-ratio of our 1024-env vector env to the peer's single env.
+ratios of our envs to the peers' single envs.
 
-    python benchmarks/rl.py [--n 1,16,256,1024,4096] [--seconds 3] [--repeat 3]
+    python benchmarks/rl.py [--n 1,16,256,1024,4096] [--seconds 3] [--repeat 3] [--cpu 0]
 """
 
 from __future__ import annotations
@@ -26,6 +26,7 @@ import statistics
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 os.environ.setdefault("NUMBA_NUM_THREADS", "1")
@@ -38,88 +39,101 @@ import skyemu.envs  # noqa: F401
 
 PEER_PYTHON = os.environ.get("SKYEMU_PEER_PYTHON", "/work/wt/peer-venv/bin/python")
 
-#: the peer's loop, run by the peer's interpreter: HoverAviary with its defaults (RPM action, KIN obs)
-PEER_CODE = r"""
-import json, sys, time, numpy as np
+
+def steps_per_s(step: Callable[[int], int], seconds: float, warmup: int) -> float:
+    """Env-steps per wall second of ``step(k) -> env-steps done`` called for about ``seconds`` s after
+    ``warmup`` untimed calls (numba kernels, MuJoCo)."""
+    for k in range(warmup):
+        step(k)
+    n = calls = 0
+    t0 = time.perf_counter()
+    while time.perf_counter() - t0 < seconds:
+        n += step(calls)
+        calls += 1
+    return n / (time.perf_counter() - t0)
+
+
+#: the peers' loop, run by the peer's interpreter with ``steps_per_s`` above: {setup} makes ``env`` (and its
+#: actions); one call = 100 single-env steps with random actions, resets at the episode ends
+PEER_LOOP = """
+from __future__ import annotations
+import json, sys, time
+import numpy as np
+{setup}
+def step(k):
+    for _ in range(100):
+        _, _, te, tr, _ = env.step(act())
+        if te or tr:
+            env.reset()
+    return 100
+{steps_per_s}
+print(json.dumps({{"env_steps_per_s": steps_per_s(step, float(sys.argv[1]), 1)}}))
+env.close()
+"""
+
+#: gym-pybullet-drones' HoverAviary with its defaults (RPM action, KIN observation)
+HOVERAVIARY = """
 from gym_pybullet_drones.envs.HoverAviary import HoverAviary
-seconds = float(sys.argv[1])
 env = HoverAviary(gui=False, record=False)
 env.reset(seed=0)
 rng = np.random.default_rng(0)
-n = 0
-t0 = time.perf_counter()
-while time.perf_counter() - t0 < seconds:
-    for _ in range(100):
-        _, _, te, tr, _ = env.step(rng.uniform(-1, 1, (1, 4)).astype(np.float32))
-        n += 1
-        if te or tr:
-            env.reset()
-wall = time.perf_counter() - t0
-env.close()
-print(json.dumps({"steps": n, "wall_s": wall}))
+act = lambda: rng.uniform(-1, 1, (1, 4)).astype(np.float32)
 """
 
-#: the second peer: PyFlyt's QuadX-Hover-v4 (PyPI ``PyFlyt``; its own hover task, 40 Hz agent)
-PYFLYT_CODE = r"""
-import json, sys, time, numpy as np, gymnasium as gym, PyFlyt.gym_envs
-seconds = float(sys.argv[1])
+#: PyFlyt's QuadX-Hover-v4 (PyPI ``PyFlyt``; its own hover task, 40 Hz agent)
+PYFLYT = """
+import gymnasium as gym, PyFlyt.gym_envs
 env = gym.make("PyFlyt/QuadX-Hover-v4")
 env.reset(seed=0)
 env.action_space.seed(0)
-n = 0
-t0 = time.perf_counter()
-while time.perf_counter() - t0 < seconds:
-    for _ in range(100):
-        _, _, te, tr, _ = env.step(env.action_space.sample())
-        n += 1
-        if te or tr:
-            env.reset()
-wall = time.perf_counter() - t0
-env.close()
-print(json.dumps({"steps": n, "wall_s": wall}))
+act = env.action_space.sample
 """
 
-
-def ours_single(seconds: float) -> float:
-    env = gym.make("skyemu/Hover-v0")
-    env.reset(seed=0)
-    acts = np.random.default_rng(0).uniform(-1, 1, (1000, 4)).astype(np.float32)
-    for k in range(50):  # warm-up (numba kernels, MuJoCo)
-        env.step(acts[k])
-    n = 0
-    t0 = time.perf_counter()
-    while time.perf_counter() - t0 < seconds:
-        for k in range(100):
-            _, _, te, tr, _ = env.step(acts[(n + k) % 1000])
-            if te or tr:
-                env.reset()
-        n += 100
-    wall = time.perf_counter() - t0
-    env.close()
-    return n / wall
+PEERS = {
+    "peer": ("gym-pybullet-drones HoverAviary single env (peer)", HOVERAVIARY),
+    "pyflyt": ("PyFlyt QuadX-Hover-v4 single env (peer)", PYFLYT),
+}
 
 
-def ours_vector(num: int, seconds: float) -> float:
-    env = gym.make_vec("skyemu/Hover-v0", num_envs=num, vectorization_mode="vector_entry_point")
-    env.reset(seed=0)
+def ours(num: int, seconds: float) -> float:
+    """Env-steps/s of Hover-v0: the single env (``num`` = 1) or the native vector env of ``num`` sub-envs."""
     rng = np.random.default_rng(0)
-    acts = rng.uniform(-1, 1, (16, num, 4)).astype(np.float32)
-    for k in range(5):
-        env.step(acts[k % 16])
-    steps = 0
-    t0 = time.perf_counter()
-    while time.perf_counter() - t0 < seconds:
-        env.step(acts[steps % 16])
-        steps += 1
-    wall = time.perf_counter() - t0
-    env.close()
-    return steps * num / wall
+    if num == 1:
+        env = gym.make("skyemu/Hover-v0")
+        env.reset(seed=0)
+        acts = rng.uniform(-1, 1, (1000, 4)).astype(np.float32)
+
+        def step(k: int) -> int:
+            for j in range(100):
+                _, _, te, tr, _ = env.step(acts[(100 * k + j) % 1000])
+                if te or tr:
+                    env.reset()
+            return 100
+
+        warmup = 1
+    else:
+        env = gym.make_vec("skyemu/Hover-v0", num_envs=num, vectorization_mode="vector_entry_point")
+        env.reset(seed=0)
+        vacts = rng.uniform(-1, 1, (16, num, 4)).astype(np.float32)
+
+        def step(k: int) -> int:
+            env.step(vacts[k % 16])
+            return num
+
+        warmup = 5
+    try:
+        return steps_per_s(step, seconds, warmup)
+    finally:
+        env.close()
 
 
-def peer(seconds: float, python: str, code: str = PEER_CODE) -> float | None:
-    """Env-steps/s of a peer's loop ``code`` run by ``python`` (None when absent or failing)."""
+def peer(seconds: float, python: str, setup: str) -> float | None:
+    """Env-steps/s of a peer's env made by ``setup``, run by ``python`` (None when absent or failing)."""
     if not Path(python).exists():
         return None
+    import inspect
+
+    code = PEER_LOOP.format(setup=setup, steps_per_s=inspect.getsource(steps_per_s))
     p = subprocess.run(
         [python, "-c", code, str(seconds)],
         capture_output=True,
@@ -130,8 +144,18 @@ def peer(seconds: float, python: str, code: str = PEER_CODE) -> float | None:
     if p.returncode != 0:
         sys.stderr.write(p.stderr[-2000:])
         return None
-    r = json.loads(p.stdout.strip().splitlines()[-1])
-    return r["steps"] / r["wall_s"]
+    return float(json.loads(p.stdout.strip().splitlines()[-1])["env_steps_per_s"])
+
+
+def row(name: str, n: int, vals: list[float], **extra: object) -> dict:
+    """A result row: the median of ``vals`` and every run."""
+    return {
+        "name": name,
+        "n": n,
+        "env_steps_per_s": round(statistics.median(vals)),
+        "runs": [round(v) for v in vals],
+        **extra,
+    }
 
 
 def main() -> None:
@@ -146,63 +170,28 @@ def main() -> None:
         os.sched_setaffinity(0, {args.cpu})  # inherited by the peer's subprocess
     sizes = [int(x) for x in args.n.split(",")]
     runs: dict[str, list[float]] = {}
-    pair_ratios: list[float] = []  # ours(1024) / peer measured back to back (the load drifts a lot)
-    for _ in range(args.repeat):  # alternate ours and the peer's within each repetition
-        r = peer(args.seconds, args.peer_python)
-        if r is not None:
-            runs.setdefault("peer", []).append(r)
-        r2 = peer(args.seconds, args.peer_python, PYFLYT_CODE)
-        if r2 is not None:
-            runs.setdefault("pyflyt", []).append(r2)
+    pair_ratios: list[float] = []  # ours(1024) / HoverAviary measured back to back (the load drifts a lot)
+    for _ in range(args.repeat):  # alternate ours and the peers' within each repetition
+        got = {k: peer(args.seconds, args.peer_python, setup) for k, (_, setup) in PEERS.items()}
+        for k, v in got.items():
+            if v is not None:
+                runs.setdefault(k, []).append(v)
         for n in sizes:
-            v = ours_single(args.seconds) if n == 1 else ours_vector(n, args.seconds)
+            v = ours(n, args.seconds)
             runs.setdefault(str(n), []).append(v)
-            if n == 1024 and r is not None:
-                pair_ratios.append(v / r)
-    out: list[dict] = []
-    for n in sizes:
-        name = "skyemu Hover-v0 single env" if n == 1 else "skyemu Hover-v0 native vector env"
-        vals = runs[str(n)]
-        out.append(
-            {
-                "name": name,
-                "n": n,
-                "env_steps_per_s": round(statistics.median(vals)),
-                "runs": [round(v) for v in vals],
-            }
-        )
-    if "peer" in runs:
-        vals = runs["peer"]
-        out.append(
-            {
-                "name": "gym-pybullet-drones HoverAviary single env (peer)",
-                "n": 1,
-                "env_steps_per_s": round(statistics.median(vals)),
-                "runs": [round(v) for v in vals],
-                "python": args.peer_python,
-            }
-        )
-    else:
-        out.append(
-            {
-                "name": "gym-pybullet-drones HoverAviary single env (peer)",
-                "n": 1,
-                "env_steps_per_s": None,
-                "absent": f"no peer interpreter at {args.peer_python} "
-                "(python -m venv DIR && DIR/bin/pip install pybullet gymnasium ... gym-pybullet-drones)",
-            }
-        )
-    if "pyflyt" in runs:
-        vals = runs["pyflyt"]
-        out.append(
-            {
-                "name": "PyFlyt QuadX-Hover-v4 single env (peer)",
-                "n": 1,
-                "env_steps_per_s": round(statistics.median(vals)),
-                "runs": [round(v) for v in vals],
-                "python": args.peer_python,
-            }
-        )
+            if n == 1024 and got["peer"] is not None:
+                pair_ratios.append(v / got["peer"])
+    out = [
+        row("skyemu Hover-v0 single env" if n == 1 else "skyemu Hover-v0 native vector env", n, runs[str(n)])
+        for n in sizes
+    ]
+    for k, (name, _) in PEERS.items():
+        if k in runs:
+            out.append(row(name, 1, runs[k], python=args.peer_python))
+        else:
+            absent = f"not measured with {args.peer_python} (no interpreter there, or the package is missing)"
+            out.append({"name": name, "n": 1, "env_steps_per_s": None, "absent": absent})
+    med = {k: statistics.median(v) for k, v in runs.items()}
     summary: dict = {
         "name": "summary",
         "cpu_threads": 1,
@@ -210,18 +199,12 @@ def main() -> None:
         "load_note": "machine shared with other jobs",
         "load_avg_1min": os.getloadavg()[0],
     }
-    if "peer" in runs and "1024" in runs:
-        p = statistics.median(runs["peer"])
-        summary["ratio_1024_vector_to_peer_single"] = round(statistics.median(runs["1024"]) / p, 1)
-        summary["ratio_single_to_peer_single"] = (
-            round(statistics.median(runs["1"]) / p, 2) if "1" in runs else None
-        )
-        if "pyflyt" in runs:
-            summary["ratio_1024_vector_to_pyflyt_single"] = round(
-                statistics.median(runs["1024"]) / statistics.median(runs["pyflyt"]), 1
-            )
-        if pair_ratios:
-            summary["ratio_1024_to_peer_back_to_back_median"] = round(statistics.median(pair_ratios), 1)
+    for k, label in (("peer", "peer"), ("pyflyt", "pyflyt")):
+        if k in med:
+            for n in sizes:
+                summary[f"ratio_{n}_to_{label}_single"] = round(med[str(n)] / med[k], 1)
+    if pair_ratios:
+        summary["ratio_1024_to_peer_back_to_back_median"] = round(statistics.median(pair_ratios), 1)
     out.append(summary)
     print(json.dumps(out, indent=1))
 

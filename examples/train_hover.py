@@ -3,8 +3,9 @@
 Needs the ``[train]`` extra (``pip install 'skyemu[rl,train]'``). Stops when the deterministic policy's
 mean episode reward over ``--eval-episodes`` evaluation episodes reaches ``--target`` (474: the threshold
 gym-pybullet-drones' learn.py stops at for HoverAviary with the ONE_D_RPM action, here ``rotor1d``), or
-after ``--timesteps``. Writes ``<out>/policy.zip``, ``<out>/learning_curve.csv`` (timesteps, wall s,
-eval reward) and ``<out>/learning_curve.png``.
+after ``--timesteps``. ``--plant pyb`` (default) is HoverAviary's plant, ``--plant preset`` the crazyflie2
+preset's motor lag and rotor drag. Writes ``<out>/policy.zip``, ``<out>/learning_curve.csv``
+(timesteps, wall s, eval reward) and ``<out>/learning_curve.png``.
 
     python examples/train_hover.py --out runs/hover-ppo
 """
@@ -77,7 +78,9 @@ class NativeVecEnv(VecEnv):
         return [False] * self.num_envs
 
 
-def evaluate(model: PPO, action: str, episodes: int, seed: int, features: dict | None = None) -> float:
+def evaluate(
+    model: PPO, action: str, episodes: int, seed: int, features: dict | None = None, plant: str = "pyb"
+) -> float:
     """Mean return of the deterministic policy over ``episodes`` episodes (one batched env per episode)."""
     env = gym.make_vec(
         "skyemu/Hover-v0",
@@ -86,6 +89,7 @@ def evaluate(model: PPO, action: str, episodes: int, seed: int, features: dict |
         action=action,
         autoreset_mode="disabled",
         features=features,
+        plant=plant,
     )
     obs, _ = env.reset(seed=seed)
     ret = np.zeros(episodes)
@@ -111,10 +115,11 @@ class EvalStop(BaseCallback):
         log: list[dict[str, float]],
         out: Path,
         features: dict | None,
+        plant: str,
     ) -> None:
         super().__init__()
         self.action, self.every, self.episodes, self.target, self.log = action, every, episodes, target, log
-        self.out, self.features = out, features
+        self.out, self.features, self.plant = out, features, plant
         self.next = every
         self.best = -np.inf
         self.t0 = time.perf_counter()
@@ -123,7 +128,7 @@ class EvalStop(BaseCallback):
         if self.num_timesteps < self.next:
             return True
         self.next += self.every
-        r = evaluate(self.model, self.action, self.episodes, seed=10_000, features=self.features)
+        r = evaluate(self.model, self.action, self.episodes, 10_000, self.features, self.plant)
         row = {"timesteps": self.num_timesteps, "wall_s": time.perf_counter() - self.t0, "eval_reward": r}
         self.log.append(row)
         print(json.dumps(row), flush=True)
@@ -147,10 +152,16 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--threads", type=int, default=1, help="torch threads")
     ap.add_argument(
+        "--plant",
+        default="pyb",
+        choices=["pyb", "preset"],
+        help="pyb: HoverAviary's plant (instant motors, no drag); preset: 72 ms motor lag + rotor drag",
+    )
+    ap.add_argument(
         "--motor-time-constant",
         type=float,
         default=None,
-        help="override the Crazyflie's motor lag, s (e.g. 0.001 ≈ gym-pybullet-drones' instant motors)",
+        help="override the plant's motor lag, s (e.g. 0.02)",
     )
     args = ap.parse_args()
     import torch
@@ -165,6 +176,7 @@ def main() -> None:
         action=args.action,
         autoreset_mode="same_step",
         features=features,
+        plant=args.plant,
     )
     env = NativeVecEnv(venv)
     env.seed(args.seed)
@@ -176,7 +188,7 @@ def main() -> None:
     model.learn(
         total_timesteps=args.timesteps,
         callback=EvalStop(
-            args.action, args.eval_every, args.eval_episodes, args.target, log, args.out, features
+            args.action, args.eval_every, args.eval_episodes, args.target, log, args.out, features, args.plant
         ),
     )
     wall = time.perf_counter() - t0
@@ -187,6 +199,7 @@ def main() -> None:
     summary = {
         "library": "stable-baselines3 PPO",
         "action": args.action,
+        "plant": args.plant,
         "motor_time_constant_s": args.motor_time_constant,
         "num_envs": args.num_envs,
         "n_steps": args.n_steps,
@@ -199,7 +212,7 @@ def main() -> None:
     }
     (args.out / "train_summary.json").write_text(json.dumps(summary, indent=2))
     print(json.dumps(summary))
-    _plot(log, args.target, args.out / "learning_curve.png")
+    _plot(log, args.target, args.out / "learning_curve.png", f"PPO on skyemu/Hover-v0 (plant {args.plant!r})")
 
 
 def _write_curve(log: list[dict[str, float]], path: Path) -> None:
@@ -209,7 +222,7 @@ def _write_curve(log: list[dict[str, float]], path: Path) -> None:
         w.writerows(log)
 
 
-def _plot(log: list[dict[str, float]], target: float, path: Path) -> None:
+def _plot(log: list[dict[str, float]], target: float, path: Path, title: str) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -220,7 +233,7 @@ def _plot(log: list[dict[str, float]], target: float, path: Path) -> None:
     ax.axhline(target, color="tab:red", ls="--", lw=1, label=f"target {target:g}")
     ax.set_xlabel("environment steps")
     ax.set_ylabel("mean evaluation return")
-    ax.set_title("PPO on skyemu/Hover-v0")
+    ax.set_title(title)
     ax.grid(alpha=0.3)
     ax.legend(loc="lower right")
     if log:
