@@ -311,6 +311,8 @@ def test_human_render_updates_the_web_view(monkeypatch: pytest.MonkeyPatch) -> N
         vec.step(np.ones((4, 4), dtype=np.float32))
     frames = vec._renderer._frames
     assert len(frames) == 4
-    assert np.allclose(frames[2].position, vec.task.core.pos_w[2])
+    core, shown = vec.task.core, vec._renderer.shown_origin
+    assert np.allclose(frames[2].position, core.pos_w[2] - core.origin_w[2] + shown[2])
+    assert np.allclose(shown[:, 2], 0) and np.linalg.norm(shown[1] - shown[0]) == 2.0  # a 2 × 2 grid
     vec.close()
     assert vec._renderer is None

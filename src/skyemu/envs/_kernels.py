@@ -129,6 +129,34 @@ def attitude_command(
         _rates_to_rotors(P, K, dt, i, cmd[i, 3], wx, wy, cmd[i, 2], omega_b, mem, out_thrust)
 
 
+@nb.njit(cache=True, inline="always")
+def _kin_row(
+    pos: np.ndarray,
+    quat: np.ndarray,
+    vel: np.ndarray,
+    omega_b: np.ndarray,
+    origin: np.ndarray,
+    i: int,
+    out: np.ndarray,
+) -> None:
+    qw, qx, qy, qz = quat[i, 0], quat[i, 1], quat[i, 2], quat[i, 3]
+    out[i, 0] = pos[i, 0] - origin[i, 0]
+    out[i, 1] = pos[i, 1] - origin[i, 1]
+    out[i, 2] = pos[i, 2] - origin[i, 2]
+    out[i, 3] = math.atan2(2.0 * (qw * qx + qy * qz), 1.0 - 2.0 * (qx * qx + qy * qy))
+    s = min(max(2.0 * (qw * qy - qz * qx), -1.0), 1.0)
+    out[i, 4] = math.asin(s)
+    out[i, 5] = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+    out[i, 6] = vel[i, 0]
+    out[i, 7] = vel[i, 1]
+    out[i, 8] = vel[i, 2]
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = quat_to_matrix(quat, i)
+    ox, oy, oz = omega_b[i, 0], omega_b[i, 1], omega_b[i, 2]
+    out[i, 9] = r00 * ox + r01 * oy + r02 * oz
+    out[i, 10] = r10 * ox + r11 * oy + r12 * oz
+    out[i, 11] = r20 * ox + r21 * oy + r22 * oz
+
+
 @nb.njit(cache=True)
 def kinematic_obs(
     pos: np.ndarray,
@@ -144,22 +172,55 @@ def kinematic_obs(
     Args: pos, vel (N, 3); quat (N, 4); omega_b (N, 3) body; origin (N, 3); out (N, ≥12), written [:, :12].
     """
     for i in range(pos.shape[0]):
-        qw, qx, qy, qz = quat[i, 0], quat[i, 1], quat[i, 2], quat[i, 3]
-        out[i, 0] = pos[i, 0] - origin[i, 0]
-        out[i, 1] = pos[i, 1] - origin[i, 1]
-        out[i, 2] = pos[i, 2] - origin[i, 2]
-        out[i, 3] = math.atan2(2.0 * (qw * qx + qy * qz), 1.0 - 2.0 * (qx * qx + qy * qy))
-        s = min(max(2.0 * (qw * qy - qz * qx), -1.0), 1.0)
-        out[i, 4] = math.asin(s)
-        out[i, 5] = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
-        out[i, 6] = vel[i, 0]
-        out[i, 7] = vel[i, 1]
-        out[i, 8] = vel[i, 2]
-        r00, r01, r02, r10, r11, r12, r20, r21, r22 = quat_to_matrix(quat, i)
-        ox, oy, oz = omega_b[i, 0], omega_b[i, 1], omega_b[i, 2]
-        out[i, 9] = r00 * ox + r01 * oy + r02 * oz
-        out[i, 10] = r10 * ox + r11 * oy + r12 * oz
-        out[i, 11] = r20 * ox + r21 * oy + r22 * oz
+        _kin_row(pos, quat, vel, omega_b, origin, i, out)
+
+
+@nb.njit(cache=True)
+def hover_outputs(
+    pos: np.ndarray,
+    quat: np.ndarray,
+    vel: np.ndarray,
+    omega_b: np.ndarray,
+    origin: np.ndarray,
+    target: np.ndarray,
+    over: np.ndarray,
+    obs: np.ndarray,
+    reward: np.ndarray,
+    terminated: np.ndarray,
+    truncated: np.ndarray,
+    bad: np.ndarray,
+) -> int:
+    """Hover-v0's observation (kinematics, :func:`kinematic_obs`), reward max(0, 2 − ‖p − p*‖⁴), terminated
+    (‖p − p*‖ < 10⁻⁴ m) and truncated (|x|, |y| > 1.5 m, z > 2 m, |roll|, |pitch| > 0.4 rad, ``over``, or a
+    non-finite state) for every sub-env in one pass.
+
+    Args: pos, vel, omega_b, origin (N, 3); quat (N, 4); target (3,) m; over (N,) bool (time limit passed);
+    obs (N, ≥12) [:, :12] written; reward (N,), terminated, truncated, bad (N,) bool written (bad: a
+    non-finite kinematic value). Returns the number of bad sub-envs.
+    """
+    nbad = 0
+    for i in range(pos.shape[0]):
+        _kin_row(pos, quat, vel, omega_b, origin, i, obs)
+        finite = True
+        for c in range(12):
+            if not math.isfinite(obs[i, c]):
+                finite = False
+        dx, dy, dz = obs[i, 0] - target[0], obs[i, 1] - target[1], obs[i, 2] - target[2]
+        d2 = dx * dx + dy * dy + dz * dz
+        reward[i] = max(0.0, 2.0 - d2 * d2) if finite else 0.0
+        terminated[i] = d2 < 1e-8
+        truncated[i] = (
+            abs(obs[i, 0]) > 1.5
+            or abs(obs[i, 1]) > 1.5
+            or obs[i, 2] > 2.0
+            or abs(obs[i, 3]) > 0.4
+            or abs(obs[i, 4]) > 0.4
+            or over[i]
+            or not finite
+        )
+        bad[i] = not finite
+        nbad += not finite
+    return nbad
 
 
 _M64 = (1 << 64) - 1

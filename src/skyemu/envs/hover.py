@@ -36,7 +36,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from skyemu.envs._kernels import episode_uniform, kinematic_obs
+from skyemu.envs._kernels import episode_uniform, hover_outputs, kinematic_obs
 from skyemu.envs.core import MODE_DIM, MODES, ActionScale, DroneBatch
 from skyemu.envs.render import BatchRenderer
 from skyemu.model.airframe import Airframe, airframe
@@ -120,6 +120,7 @@ class HoverBatch:
         self.seed = np.zeros(n, dtype=np.uint64)
         self.episode = np.zeros(n, dtype=np.uint64)
         self._noise = np.zeros((n, 6))
+        self._bad = np.zeros(n, dtype=np.bool_)
         # truncated once steps > max_steps: 8(k − 1)/240 > 8 ⇔ k > 241 (HoverAviary's counter lags one step)
         self.max_steps = int(EPISODE_S * AGENT_HZ) + 1
 
@@ -147,26 +148,32 @@ class HoverBatch:
         buf[:, -self.adim :] = a
         self.core.advance()
         self.steps += 1
-        self._observe()
-        o = self.obs
-        bad = ~np.isfinite(o[:, :N_KIN]).all(axis=1)
-        if bad.any():  # a diverged drone: restart it so that it cannot poison the shared MuJoCo state
+        reward, terminated, truncated = np.empty(self.n), np.empty(self.n, bool), np.empty(self.n, bool)
+        nbad = self._outputs(reward, terminated, truncated)
+        if nbad:  # a diverged drone: restart it so that it cannot poison the shared MuJoCo state
+            bad = self._bad.copy()
             idx = np.nonzero(bad)[0]
             self.core.reset(idx, np.tile(START, (idx.size, 1)), np.zeros((idx.size, 3)))
-            self._observe()
-        dist = np.sqrt(((o[:, 0:3] - TARGET) ** 2).sum(axis=1))
-        reward = np.maximum(0.0, 2.0 - dist**4)
-        terminated = dist < 1e-4
-        truncated = (
-            (np.abs(o[:, 0]) > 1.5)
-            | (np.abs(o[:, 1]) > 1.5)
-            | (o[:, 2] > 2.0)
-            | (np.abs(o[:, 3]) > 0.4)
-            | (np.abs(o[:, 4]) > 0.4)
-            | (self.steps > self.max_steps)
-            | bad
-        )
+            self._outputs(reward, terminated, truncated)  # its restart's observation and reward
+            truncated |= bad
         return reward, terminated, truncated
+
+    def _outputs(self, reward: np.ndarray, terminated: np.ndarray, truncated: np.ndarray) -> int:
+        c = self.core
+        return hover_outputs(
+            c.pos_w,
+            c.quat_w,
+            c.vel_w,
+            c.omega_b,
+            c.origin_w,
+            TARGET,
+            self.steps > self.max_steps,
+            self.obs,
+            reward,
+            terminated,
+            truncated,
+            self._bad,
+        )
 
     def _observe(self) -> None:
         c = self.core

@@ -3,11 +3,13 @@ viser web viewer.
 
 Offscreen rendering needs an OpenGL context without a display: set ``MUJOCO_GL=egl`` (or ``osmesa``)
 before MuJoCo is first imported. ``human`` starts a viser server (``SKYEMU_VIEWER_PORT``, default 8080)
-and draws each drone as a box; open the printed address in a browser.
+and draws each of the first 64 sub-envs' drones as a box, their origins on a grid 2 m apart; open the
+printed address in a browser.
 """
 
 from __future__ import annotations
 
+import math
 import os
 from typing import Any
 
@@ -16,6 +18,7 @@ import numpy as np
 
 WIDTH, HEIGHT = 640, 480
 MAX_HUMAN_DRONES = 64  #: drones drawn in the viser view (a vector env may have thousands)
+SHOWN_SPACING = 2.0  #: m between the drawn sub-envs' origins in the viser view
 
 
 class BatchRenderer:
@@ -54,7 +57,13 @@ class BatchRenderer:
             sc = self._server.scene
             sc.add_grid("/ground", width=20.0, height=20.0)
             size = 8 * np.asarray(core.af.half_size)  # drawn 4× larger than the collision box
-            for i in range(min(core.n, MAX_HUMAN_DRONES)):
+            m = min(core.n, MAX_HUMAN_DRONES)
+            side = math.ceil(math.sqrt(m))
+            #: where sub-env i's origin is drawn: a compact grid (the batch lies in a long row)
+            self.shown_origin = np.zeros((m, 3))
+            self.shown_origin[:, 0] = (np.arange(m) % side - (side - 1) / 2.0) * SHOWN_SPACING
+            self.shown_origin[:, 1] = (np.arange(m) // side - (side - 1) / 2.0) * SHOWN_SPACING
+            for i in range(m):
                 self._frames.append(sc.add_box(f"/drone{i}", dimensions=tuple(size), color=(40, 40, 50)))
 
     def render(self, k: int = 0) -> np.ndarray | None:
@@ -67,7 +76,7 @@ class BatchRenderer:
             self._gl.update_scene(self._vd, self.camera)
             return self._gl.render().copy()
         for i, fr in enumerate(self._frames):
-            fr.position = tuple(float(x) for x in c.pos_w[i])
+            fr.position = tuple(float(x) for x in c.pos_w[i] - c.origin_w[i] + self.shown_origin[i])
             fr.wxyz = tuple(float(x) for x in c.quat_w[i])
         return None
 
