@@ -47,6 +47,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--policy", type=Path, default=Path("runs/hover-ppo/policy.zip"))
     ap.add_argument("--action", default="rotor1d")
+    ap.add_argument("--plant", default="pyb", choices=["pyb", "preset"], help="as train_hover.py's --plant")
     ap.add_argument("--episodes", type=int, default=3)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", type=Path, default=Path("runs/hover-eval"))
@@ -65,7 +66,7 @@ def main() -> None:
     state = WorldState(world)
     rec = Recorder(args.out, state, scn.model_dump(mode="json"), AGENT_HZ, scn.outputs.flushInterval)
     state.target[0, 0:3] = TARGET
-    env = gym.make("skyemu/Hover-v0", action=args.action)
+    env = gym.make("skyemu/Hover-v0", action=args.action, plant=args.plant)
     core = env.unwrapped.task.core
     t = 0.0
     returns = []
@@ -92,6 +93,7 @@ def main() -> None:
         "returns": [round(x, 3) for x in returns],
         "mean_return": round(float(np.mean(returns)), 3),
         "policy": str(args.policy),
+        "plant": args.plant,
     }
     rec.close(summary)
     print(json.dumps({"run": str(args.out), **summary}))
