@@ -29,6 +29,22 @@ def euler_deg(quat: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return np.degrees(roll), np.degrees(pitch), np.degrees(yaw)
 
 
+def quat_from_euler(roll: np.ndarray, pitch: np.ndarray, yaw: np.ndarray) -> np.ndarray:
+    """(N, 4) scalar-first quaternions of ZYX Euler angles roll, pitch, yaw (rad, (N,) each); the inverse
+    of :func:`euler_deg` (in radians)."""
+    r, p, y = (np.asarray(a, dtype=np.float64).reshape(-1) / 2 for a in (roll, pitch, yaw))
+    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
+    return np.stack(
+        [
+            cr * cp * cy + sr * sp * sy,
+            sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy,
+        ],
+        axis=1,
+    )
+
+
 def compass_deg(yaw_rad: float) -> float:
     """Compass heading (deg, clockwise from north, [0, 360)) of an ENU yaw (rad), the original's azimuth."""
     return (90.0 - math.degrees(yaw_rad)) % 360.0

@@ -316,3 +316,18 @@ def test_human_render_updates_the_web_view(monkeypatch: pytest.MonkeyPatch) -> N
     assert np.allclose(shown[:, 2], 0) and np.linalg.norm(shown[1] - shown[0]) == 2.0  # a 2 × 2 grid
     vec.close()
     assert vec._renderer is None
+
+
+def test_start_attitude_quaternion_round_trips() -> None:
+    """Resets set the drawn roll/pitch/yaw through frames.quat_from_euler: the observation reads them back."""
+    from skyemu.frames import euler_deg, quat_from_euler
+
+    rpy = np.random.default_rng(4).uniform(-1.2, 1.2, (50, 3))
+    q = quat_from_euler(rpy[:, 0], rpy[:, 1], rpy[:, 2])
+    assert np.allclose(np.linalg.norm(q, axis=1), 1.0)
+    assert np.allclose(np.radians(np.stack(euler_deg(q), axis=1)), rpy)
+    env = HoverEnv(init_noise=0.4)
+    o, _ = env.reset(seed=5)
+    core = env.task.core
+    assert np.allclose(o[3:6], np.radians(np.stack(euler_deg(core.quat_w), axis=1))[0], atol=1e-6)
+    assert np.abs(o[3:6]).max() > 0.01  # the draw did tilt it

@@ -26,6 +26,7 @@ import numpy as np
 from skyemu.control.multirotor import MAX_RATE_RP, N_MEM, cascade, default_gains
 from skyemu.dynamics.rotors import rotor_forces
 from skyemu.envs._kernels import attitude_command, ctbr_command, rotor_command
+from skyemu.frames import quat_from_euler
 from skyemu.model.airframe import MAX_ROTORS, Airframe
 from skyemu.model.arrays import MAX_CLIMB, MAX_SPEED, MAX_THRUST, MAX_TILT, MAX_YAW_RATE, airframe_matrix
 
@@ -190,7 +191,7 @@ class DroneBatch:
         if idx.size == 0:
             return
         self.pos_w[idx] = self.origin_w[idx] + pos
-        self.quat_w[idx] = _rpy_quat(rpy)
+        self.quat_w[idx] = quat_from_euler(rpy[:, 0], rpy[:, 1], rpy[:, 2])
         self.vel_w[idx] = 0.0
         self.omega_b[idx] = 0.0
         nr = self.nr
@@ -219,21 +220,6 @@ def row_origins(n: int, spacing: float) -> np.ndarray:
     out = np.zeros((n, 3))
     out[:, 0] = (np.arange(n) - (n - 1) / 2.0) * spacing
     return out
-
-
-def _rpy_quat(rpy: np.ndarray) -> np.ndarray:
-    """(M, 3) roll, pitch, yaw (ZYX) → (M, 4) scalar-first quaternions."""
-    r, p, y = rpy[:, 0] / 2, rpy[:, 1] / 2, rpy[:, 2] / 2
-    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
-    return np.stack(
-        [
-            cr * cp * cy + sr * sp * sy,
-            sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy,
-            cr * cp * sy - sr * sp * cy,
-        ],
-        axis=1,
-    )
 
 
 def build_model(

@@ -6,6 +6,8 @@ import math
 
 import numpy as np
 
+from skyemu.frames import quat_from_euler
+
 Mesh = tuple[np.ndarray, np.ndarray]
 
 
@@ -129,14 +131,4 @@ def yaw_wxyz(yaw: np.ndarray) -> np.ndarray:
 
 def euler_to_wxyz(roll_deg: np.ndarray, pitch_deg: np.ndarray, yaw_deg: np.ndarray) -> np.ndarray:
     """(K, 4) scalar-first quaternions from ZYX Euler angles in degrees (inverse of the recorder's)."""
-    r, p, y = (np.radians(np.asarray(a, float)) / 2 for a in (roll_deg, pitch_deg, yaw_deg))
-    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
-    return np.stack(
-        [
-            cr * cp * cy + sr * sp * sy,
-            sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy,
-            cr * cp * sy - sr * sp * cy,
-        ],
-        axis=1,
-    )
+    return quat_from_euler(*(np.radians(np.asarray(a, float)) for a in (roll_deg, pitch_deg, yaw_deg)))
