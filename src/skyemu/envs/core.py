@@ -113,8 +113,9 @@ class DroneBatch:
         self.w_hover = math.sqrt(self.t_hover / (self.nr * af.kf))
 
     # ---------------------------------------------------------------------------------------- commands
-    def command(self, action: np.ndarray) -> None:
-        """Take a batch of actions (N, MODE_DIM[mode]) in [−1, 1] (clipped) for the next agent step."""
+    def command(self, action: np.ndarray) -> np.ndarray:
+        """Take a batch of actions (N, MODE_DIM[mode]) in [−1, 1] for the next agent step; returns them
+        clipped to [−1, 1], float64 (N, MODE_DIM[mode])."""
         a = np.clip(np.asarray(action, dtype=np.float64).reshape(self.n, -1), -1.0, 1.0)
         P, s, m = self.P, self.scale, self.mode
         if m in ("rotor", "rotor1d"):
@@ -138,18 +139,37 @@ class DroneBatch:
                 self.origin_w + np.asarray(s.position_centre) + a * np.asarray(s.position_range)
             )
             self.target[:, 3:6] = 0.0
+        return a
 
     def advance(self) -> None:
         """Run one agent step: ``substeps`` × (controller stages → rotor kernel → ``mj_step``)."""
-        m, d, P, K = self.mj, self.data, self.P, self.K
+        m, d, P, K, dt = self.mj, self.data, self.P, self.K, self.dt
         mode = self.mode
-        dt = self.dt
+        rotors = (
+            P,
+            dt,
+            self.thrust_sp,
+            self.omega_rotor,
+            self.pos_w,
+            self.quat_w,
+            self.vel_w,
+            self.omega_b,
+            self._wind,
+            False,
+            self.thrust,
+            self.xfrc,
+        )
+        if mode in ("rotor", "rotor1d"):  # the set-points hold for the agent step: physics only
+            for _ in range(self.substeps):
+                rotor_forces(*rotors)
+                mujoco.mj_step(m, d)
+            return
         for _ in range(self.substeps):
             if mode == "ctbr":
                 ctbr_command(P, K, dt, self.cmd, self.omega_b, self.mem, self.thrust_sp)
             elif mode == "attitude":
                 attitude_command(P, K, dt, self.cmd, self.quat_w, self.omega_b, self.mem, self.thrust_sp)
-            elif mode in ("velocity", "position"):
+            else:
                 if mode == "velocity":
                     self.target[:, 0:3] = self.pos_w  # no position error: the set-point is the velocity
                 cascade(
@@ -167,20 +187,7 @@ class DroneBatch:
                     self.mem,
                     self.thrust_sp,
                 )
-            rotor_forces(
-                P,
-                dt,
-                self.thrust_sp,
-                self.omega_rotor,
-                self.pos_w,
-                self.quat_w,
-                self.vel_w,
-                self.omega_b,
-                self._wind,
-                False,
-                self.thrust,
-                self.xfrc,
-            )
+            rotor_forces(*rotors)
             mujoco.mj_step(m, d)
 
     # ------------------------------------------------------------------------------------------- reset

@@ -141,8 +141,7 @@ class HoverBatch:
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Advance every sub-env one agent step; returns (reward (N,), terminated (N,), truncated (N,))."""
-        a = np.clip(np.asarray(action, dtype=np.float64).reshape(self.n, self.adim), -1.0, 1.0)
-        self.core.command(a)
+        a = self.core.command(np.asarray(action).reshape(self.n, self.adim))
         buf = self.obs[:, N_KIN:]
         buf[:, : -self.adim] = buf[:, self.adim :].copy()
         buf[:, -self.adim :] = a
