@@ -11,8 +11,9 @@ interpreter the peer rows say ``"absent"``; a peer that is not installed in it i
 Each configuration is measured ``--repeat`` times (default 3) for about ``--seconds`` wall seconds;
 the median is reported.
 
-Prints a JSON list: ``name``, ``n``, ``env_steps_per_s`` (plus ``runs``), then a summary row with the
-ratios of our envs to the peers' single envs.
+Prints a JSON list: ``name``, ``n``, ``env_steps_per_s`` (wall clock) and ``env_steps_per_cpu_s`` (per
+CPU second of the process: what one core gives it undisturbed; the machine is shared), with every run,
+then a summary row with the ratios of our envs to the peers' single envs (wall and CPU).
 
     python benchmarks/rl.py [--n 1,16,256,1024,4096] [--seconds 3] [--repeat 3] [--cpu 0]
 """
@@ -40,17 +41,18 @@ import skyemu.envs  # noqa: F401
 PEER_PYTHON = os.environ.get("SKYEMU_PEER_PYTHON", "/work/wt/peer-venv/bin/python")
 
 
-def steps_per_s(step: Callable[[int], int], seconds: float, warmup: int) -> float:
-    """Env-steps per wall second of ``step(k) -> env-steps done`` called for about ``seconds`` s after
-    ``warmup`` untimed calls (numba kernels, MuJoCo)."""
+def steps_per_s(step: Callable[[int], int], seconds: float, warmup: int) -> tuple[float, float]:
+    """(env-steps per wall second, env-steps per CPU second of this process) of ``step(k) -> env-steps
+    done`` called for about ``seconds`` wall s after ``warmup`` untimed calls (numba kernels, MuJoCo). The
+    CPU-time rate is what one core gives when this process has it to itself (the machine is shared)."""
     for k in range(warmup):
         step(k)
     n = calls = 0
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     while time.perf_counter() - t0 < seconds:
         n += step(calls)
         calls += 1
-    return n / (time.perf_counter() - t0)
+    return n / (time.perf_counter() - t0), n / (time.process_time() - c0)
 
 
 #: the peers' loop, run by the peer's interpreter with ``steps_per_s`` above: {setup} makes ``env`` (and its
@@ -67,7 +69,7 @@ def step(k):
             env.reset()
     return 100
 {steps_per_s}
-print(json.dumps({{"env_steps_per_s": steps_per_s(step, float(sys.argv[1]), 1)}}))
+print(json.dumps(steps_per_s(step, float(sys.argv[1]), 1)))
 env.close()
 """
 
@@ -95,7 +97,7 @@ PEERS = {
 }
 
 
-def ours(num: int, seconds: float) -> float:
+def ours(num: int, seconds: float) -> tuple[float, float]:
     """Env-steps/s of Hover-v0: the single env (``num`` = 1) or the native vector env of ``num`` sub-envs."""
     rng = np.random.default_rng(0)
     if num == 1:
@@ -127,7 +129,7 @@ def ours(num: int, seconds: float) -> float:
         env.close()
 
 
-def peer(seconds: float, python: str, setup: str) -> float | None:
+def peer(seconds: float, python: str, setup: str) -> tuple[float, float] | None:
     """Env-steps/s of a peer's env made by ``setup``, run by ``python`` (None when absent or failing)."""
     if not Path(python).exists():
         return None
@@ -144,16 +146,19 @@ def peer(seconds: float, python: str, setup: str) -> float | None:
     if p.returncode != 0:
         sys.stderr.write(p.stderr[-2000:])
         return None
-    return float(json.loads(p.stdout.strip().splitlines()[-1])["env_steps_per_s"])
+    wall, cpu = json.loads(p.stdout.strip().splitlines()[-1])
+    return float(wall), float(cpu)
 
 
-def row(name: str, n: int, vals: list[float], **extra: object) -> dict:
-    """A result row: the median of ``vals`` and every run."""
+def row(name: str, n: int, vals: list[tuple[float, float]], **extra: object) -> dict:
+    """A result row: the medians of the (wall, CPU-time) rates ``vals`` and every run."""
     return {
         "name": name,
         "n": n,
-        "env_steps_per_s": round(statistics.median(vals)),
-        "runs": [round(v) for v in vals],
+        "env_steps_per_s": round(statistics.median(v for v, _ in vals)),
+        "env_steps_per_cpu_s": round(statistics.median(c for _, c in vals)),
+        "runs": [round(v) for v, _ in vals],
+        "runs_cpu": [round(c) for _, c in vals],
         **extra,
     }
 
@@ -169,7 +174,7 @@ def main() -> None:
     if args.cpu is not None:
         os.sched_setaffinity(0, {args.cpu})  # inherited by the peer's subprocess
     sizes = [int(x) for x in args.n.split(",")]
-    runs: dict[str, list[float]] = {}
+    runs: dict[str, list[tuple[float, float]]] = {}
     pair_ratios: list[float] = []  # ours(1024) / HoverAviary measured back to back (the load drifts a lot)
     for _ in range(args.repeat):  # alternate ours and the peers' within each repetition
         got = {k: peer(args.seconds, args.peer_python, setup) for k, (_, setup) in PEERS.items()}
@@ -179,8 +184,8 @@ def main() -> None:
         for n in sizes:
             v = ours(n, args.seconds)
             runs.setdefault(str(n), []).append(v)
-            if n == 1024 and got["peer"] is not None:
-                pair_ratios.append(v / got["peer"])
+            if n == 1024 and (p := got["peer"]) is not None:
+                pair_ratios.append(v[0] / p[0])
     out = [
         row("skyemu Hover-v0 single env" if n == 1 else "skyemu Hover-v0 native vector env", n, runs[str(n)])
         for n in sizes
@@ -191,7 +196,8 @@ def main() -> None:
         else:
             absent = f"not measured with {args.peer_python} (no interpreter there, or the package is missing)"
             out.append({"name": name, "n": 1, "env_steps_per_s": None, "absent": absent})
-    med = {k: statistics.median(v) for k, v in runs.items()}
+    med = {k: statistics.median(w for w, _ in v) for k, v in runs.items()}
+    med_cpu = {k: statistics.median(c for _, c in v) for k, v in runs.items()}
     summary: dict = {
         "name": "summary",
         "cpu_threads": 1,
@@ -199,10 +205,11 @@ def main() -> None:
         "load_note": "machine shared with other jobs",
         "load_avg_1min": os.getloadavg()[0],
     }
-    for k, label in (("peer", "peer"), ("pyflyt", "pyflyt")):
+    for k in PEERS:
         if k in med:
             for n in sizes:
-                summary[f"ratio_{n}_to_{label}_single"] = round(med[str(n)] / med[k], 1)
+                summary[f"ratio_{n}_to_{k}_single"] = round(med[str(n)] / med[k], 1)
+                summary[f"ratio_{n}_to_{k}_single_cpu"] = round(med_cpu[str(n)] / med_cpu[k], 1)
     if pair_ratios:
         summary["ratio_1024_to_peer_back_to_back_median"] = round(statistics.median(pair_ratios), 1)
     out.append(summary)
