@@ -1,7 +1,7 @@
 """The batched flight core of the learning environments: N drones in one MuJoCo model, no recorder,
 behaviours or network — fast, and independent of the run loop in :mod:`skyemu.sim`.
 
-Each drone is one sub-environment: a free body at its own origin on a grid (``spacing`` apart), with a
+Each drone is one sub-environment: a free body at its own origin, in a row along x (``spacing`` apart), with a
 collision box that touches the ground plane but never another drone (contype 2 / conaffinity 1 for
 drones, contype 1 / conaffinity 2 for the ground), so sub-environments never interact. One agent step
 holds the action for ``substeps`` physics steps; every physics step runs the mode's controller stages,
@@ -26,7 +26,8 @@ import numpy as np
 from skyemu.control.multirotor import MAX_RATE_RP, N_MEM, cascade, default_gains
 from skyemu.dynamics.rotors import rotor_forces
 from skyemu.envs._kernels import attitude_command, ctbr_command, rotor_command
-from skyemu.model.airframe import ROTOR_XY, Airframe
+from skyemu.frames import quat_from_euler
+from skyemu.model.airframe import MAX_ROTORS, Airframe
 from skyemu.model.arrays import MAX_CLIMB, MAX_SPEED, MAX_THRUST, MAX_TILT, MAX_YAW_RATE, airframe_matrix
 
 MODES = ("rotor", "rotor1d", "ctbr", "attitude", "velocity", "position")
@@ -56,7 +57,7 @@ class DroneBatch:
     Args:
         af: the airframe (:func:`skyemu.model.airframe.airframe`). n: number of drones.
         mode: action mode (``MODES``). physics_hz: physics rate, Hz. substeps: physics steps per agent step.
-        spacing: m between sub-environment origins (grid in x, y). gravity: m/s².
+        spacing: m between sub-environment origins (a row along x, see :func:`row_origins`). gravity: m/s².
         scale: action scaling.
 
     Attributes:
@@ -85,10 +86,7 @@ class DroneBatch:
         self.substeps = substeps
         self.g = gravity
         self.scale = scale or ActionScale()
-        side = math.ceil(math.sqrt(n))
-        ij = np.stack([np.arange(n) % side, np.arange(n) // side], axis=1).astype(np.float64)
-        self.origin_w = np.zeros((n, 3))
-        self.origin_w[:, 0:2] = (ij - (side - 1) / 2.0) * spacing
+        self.origin_w = row_origins(n, spacing)
         self.mj = build_model(af, self.origin_w, self.dt, gravity)
         self.data = mujoco.MjData(self.mj)
         d = self.data
@@ -101,24 +99,23 @@ class DroneBatch:
         self.xfrc = d.xfrc_applied[1 : 1 + n]
         self.P = airframe_matrix([af] * n)
         self.K = default_gains()
-        self.thrust_sp = np.zeros((n, 4))
-        self.omega_rotor = np.zeros((n, 4))
-        self.thrust = np.zeros((n, 4))
-        self.vel_int = np.zeros((n, N_MEM))  # the cascade's memory (integrators, previous rates, gains)
-        self.target = np.zeros((n, 7))
+        self.nr = af.n_rotors
+        self.thrust_sp = np.zeros((n, MAX_ROTORS))
+        self.omega_rotor = np.zeros((n, MAX_ROTORS))
+        self.thrust = np.zeros((n, MAX_ROTORS))
+        self.mem = np.zeros((n, N_MEM))  # controller memory (integrators, previous rates, cached gains)
+        self.target = np.zeros((n, 10))
         self.cmd = np.zeros((n, 4))
         self._armed = np.ones(n, dtype=np.bool_)
         self._payload = np.zeros(n)
         self._wind = np.zeros((n, 3))
-        # The rotor kernel's angular damping (an absolute 0.02 N·m·s, sized for multi-kg airframes) is
-        # unstable for a 27 g airframe at 240 Hz (issue 10); until that lands it gets zero body rates.
-        self._no_rates = np.zeros((n, 3))
         self.t_hover = af.mass * gravity
-        self.w_hover = math.sqrt(self.t_hover / (4.0 * af.kf))
+        self.w_hover = math.sqrt(self.t_hover / (self.nr * af.kf))
 
     # ---------------------------------------------------------------------------------------- commands
-    def command(self, action: np.ndarray) -> None:
-        """Take a batch of actions (N, MODE_DIM[mode]) in [−1, 1] (clipped) for the next agent step."""
+    def command(self, action: np.ndarray) -> np.ndarray:
+        """Take a batch of actions (N, MODE_DIM[mode]) in [−1, 1] for the next agent step; returns them
+        clipped to [−1, 1], float64 (N, MODE_DIM[mode])."""
         a = np.clip(np.asarray(action, dtype=np.float64).reshape(self.n, -1), -1.0, 1.0)
         P, s, m = self.P, self.scale, self.mode
         if m in ("rotor", "rotor1d"):
@@ -142,18 +139,37 @@ class DroneBatch:
                 self.origin_w + np.asarray(s.position_centre) + a * np.asarray(s.position_range)
             )
             self.target[:, 3:6] = 0.0
+        return a
 
     def advance(self) -> None:
         """Run one agent step: ``substeps`` × (controller stages → rotor kernel → ``mj_step``)."""
-        m, d, P, K = self.mj, self.data, self.P, self.K
+        m, d, P, K, dt = self.mj, self.data, self.P, self.K, self.dt
         mode = self.mode
-        dt = self.dt
+        rotors = (
+            P,
+            dt,
+            self.thrust_sp,
+            self.omega_rotor,
+            self.pos_w,
+            self.quat_w,
+            self.vel_w,
+            self.omega_b,
+            self._wind,
+            False,
+            self.thrust,
+            self.xfrc,
+        )
+        if mode in ("rotor", "rotor1d"):  # the set-points hold for the agent step: physics only
+            for _ in range(self.substeps):
+                rotor_forces(*rotors)
+                mujoco.mj_step(m, d)
+            return
         for _ in range(self.substeps):
             if mode == "ctbr":
-                ctbr_command(P, K, self.cmd, self.omega_b, self.thrust_sp)
+                ctbr_command(P, K, dt, self.cmd, self.omega_b, self.mem, self.thrust_sp)
             elif mode == "attitude":
-                attitude_command(P, K, self.cmd, self.quat_w, self.omega_b, self.thrust_sp)
-            elif mode in ("velocity", "position"):
+                attitude_command(P, K, dt, self.cmd, self.quat_w, self.omega_b, self.mem, self.thrust_sp)
+            else:
                 if mode == "velocity":
                     self.target[:, 0:3] = self.pos_w  # no position error: the set-point is the velocity
                 cascade(
@@ -168,23 +184,10 @@ class DroneBatch:
                     self.target,
                     self._payload,
                     self._armed,
-                    self.vel_int,
+                    self.mem,
                     self.thrust_sp,
                 )
-            rotor_forces(
-                P,
-                dt,
-                self.thrust_sp,
-                self.omega_rotor,
-                self.pos_w,
-                self.quat_w,
-                self.vel_w,
-                self._no_rates,
-                self._wind,
-                False,
-                self.thrust,
-                self.xfrc,
-            )
+            rotor_forces(*rotors)
             mujoco.mj_step(m, d)
 
     # ------------------------------------------------------------------------------------------- reset
@@ -195,35 +198,35 @@ class DroneBatch:
         if idx.size == 0:
             return
         self.pos_w[idx] = self.origin_w[idx] + pos
-        self.quat_w[idx] = _rpy_quat(rpy)
+        self.quat_w[idx] = quat_from_euler(rpy[:, 0], rpy[:, 1], rpy[:, 2])
         self.vel_w[idx] = 0.0
         self.omega_b[idx] = 0.0
-        self.omega_rotor[idx] = self.w_hover
-        self.thrust_sp[idx] = self.t_hover / 4.0
-        self.thrust[idx] = self.t_hover / 4.0
-        self.vel_int[idx] = 0.0
+        nr = self.nr
+        self.omega_rotor[idx, :nr] = self.w_hover
+        self.thrust_sp[idx, :nr] = self.t_hover / nr
+        self.thrust[idx, :nr] = self.t_hover / nr
+        self.mem[idx] = 0.0
         self.cmd[idx] = 0.0
         self.target[idx, 0:3] = self.pos_w[idx]
-        self.target[idx, 3:7] = 0.0
+        self.target[idx, 3:] = 0.0
         self.xfrc[idx] = 0.0
         qacc = self.data.qacc_warmstart.reshape(self.n, 6)
         qacc[idx] = 0.0
         self.data.qacc.reshape(self.n, 6)[idx] = 0.0
 
 
-def _rpy_quat(rpy: np.ndarray) -> np.ndarray:
-    """(M, 3) roll, pitch, yaw (ZYX) → (M, 4) scalar-first quaternions."""
-    r, p, y = rpy[:, 0] / 2, rpy[:, 1] / 2, rpy[:, 2] / 2
-    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
-    return np.stack(
-        [
-            cr * cp * cy + sr * sp * sy,
-            sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy,
-            cr * cp * sy - sr * sp * cy,
-        ],
-        axis=1,
-    )
+def row_origins(n: int, spacing: float) -> np.ndarray:
+    """(n, 3) sub-environment origins, m: a row along x centred on the world origin, ``spacing`` apart.
+
+    A row rather than a square grid: MuJoCo's sweep-and-prune broadphase sorts the bodies along their
+    principal axis, and drones that share that coordinate (a grid's columns) are candidate pairs it must
+    reject one by one every step; in a row no two drones overlap along it (about 10 % of ``mj_step`` at
+    1024 drones). Sub-env observations are relative to the origin; at 4096 drones the row is 20 km long,
+    where a double's resolution is still ~10⁻¹² m.
+    """
+    out = np.zeros((n, 3))
+    out[:, 0] = (np.arange(n) - (n - 1) / 2.0) * spacing
+    return out
 
 
 def build_model(
@@ -241,8 +244,11 @@ def build_model(
     # arena for contacts and solver: MuJoCo's default does not scale to thousands of bodies; 16 kB per drone
     spec.memory = (4 << 20) + 16384 * len(origins)
     D = mujoco.mjtDisableBit
-    # never let MuJoCo reset the whole batch on one drone's instability (handled per sub-env)
-    spec.option.disableflags = int(D.mjDSBL_AUTORESET | D.mjDSBL_ACTUATION | D.mjDSBL_SENSOR)
+    # never let MuJoCo reset the whole batch on one drone's instability (handled per sub-env); no actuators,
+    # sensors, joint springs or dampers exist (skipping the passive-force pass saves ~8 % of mj_step)
+    spec.option.disableflags = int(
+        D.mjDSBL_AUTORESET | D.mjDSBL_ACTUATION | D.mjDSBL_SENSOR | D.mjDSBL_SPRING | D.mjDSBL_DAMPER
+    )
     extent = float(np.abs(origins[:, :2]).max()) + 10.0
     ground = spec.worldbody.add_geom(
         name="ground", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[extent, extent, 0.1], rgba=[0.35, 0.4, 0.35, 1]
@@ -253,7 +259,6 @@ def build_model(
         spec.visual.headlight.ambient = [0.4, 0.4, 0.4]
         ground.rgba = [0.55, 0.6, 0.55, 1.0]
     hx, hy, hz = af.half_size
-    a = af.arm / math.sqrt(2)
     for i, o in enumerate(origins):
         body = spec.worldbody.add_body(name=f"drone{i}", pos=[o[0], o[1], 1.0])
         body.mass = af.mass
@@ -269,11 +274,11 @@ def build_model(
             type=mujoco.mjtGeom.mjGEOM_BOX, size=[hx, hy, hz], mass=0, rgba=[0.15, 0.15, 0.18, 1]
         )
         box.contype, box.conaffinity = 0, 0
-        for rx, ry in ROTOR_XY:
+        for rx, ry in af.rotors()[0]:
             disc = body.add_geom(
                 type=mujoco.mjtGeom.mjGEOM_CYLINDER,
                 size=[af.rotor_radius, 0.002, 0],
-                pos=[rx * a, ry * a, hz],
+                pos=[rx, ry, hz],
                 mass=0,
                 rgba=[0.8, 0.8, 0.85, 0.6],
             )
