@@ -302,8 +302,8 @@ def run(
             err.print(f"the run folder is finalised up to then (status failed): {escape(str(sim.run_dir))}")
         raise typer.Exit(2)
     if plots and scn.outputs.plots and sim.run_dir is not None and not interrupted:
-        try:
-            with status("drawing the plots…", err) if talk else _nop():
+        try:  # SIGTERM as well as Ctrl-C stops the plots with the message below (the folder is final)
+            with Interrupts(), status("drawing the plots…", err) if talk else _nop():
                 _plots(sim.run_dir, formats)
         except KeyboardInterrupt:
             fail(f"plots interrupted; the run folder is complete (skyemu plot {sim.run_dir} redraws)", 130)

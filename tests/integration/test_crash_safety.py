@@ -137,8 +137,9 @@ def test_signals_at_random_moments_from_set_up_to_close(tmp_path):
         _, stderr = proc.communicate(timeout=120)
         assert "Traceback" not in stderr, stderr
         state = assert_consistent(out)
-        if proc.returncode < 0:  # killed by the signal's default action before skyemu took it over
-            assert proc.returncode == -signal.SIGTERM and state == "absent", stderr
+        if proc.returncode < 0:  # killed by the signal's default action: before skyemu took the signals
+            # over (nothing made yet), or in the instant after the folder was final while Python exits
+            assert proc.returncode == -signal.SIGTERM and state in ("absent", "completed"), stderr
         else:
             assert proc.returncode in (0, 130), stderr
         seen.add(state)
