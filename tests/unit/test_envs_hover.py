@@ -32,6 +32,31 @@ def test_make_by_id_and_module_prefix() -> None:
     assert vec.observation_space.shape == (8, 72)
 
 
+def test_module_prefixed_ids_work_without_importing_skyemu() -> None:
+    """In a fresh interpreter: Gymnasium 1.x does not load ``gymnasium.envs`` entry-point plugins, so the bare
+    id is unknown until skyemu.envs is imported; the module-prefixed id imports it (the supported way)."""
+    code = (
+        "import sys, gymnasium as gym\n"
+        "try:\n"
+        "    gym.make('skyemu/Hover-v0')\n"
+        "    print('bare id found')\n"
+        "except gym.error.Error as e:\n"
+        "    print('bare id unknown:', type(e).__name__)\n"
+        "assert 'skyemu' not in sys.modules\n"
+        "e = gym.make('skyemu.envs:skyemu/Hover-v0', action='ctbr')\n"
+        "v = gym.make_vec('skyemu.envs:skyemu/Hover-v0', num_envs=3,\n"
+        "                 vectorization_mode='vector_entry_point')\n"
+        "w = gym.make('skyemu.envs:skyemu/Waypoints-v0')\n"
+        "print(e.unwrapped.task.core.mode, v.observation_space.shape, type(w.unwrapped).__name__)\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=300, check=True
+    )
+    lines = out.stdout.strip().splitlines()
+    assert lines[0] == "bare id unknown: NamespaceNotFound"  # Gymnasium 1.x: no plugin loading
+    assert lines[-1] == "ctbr (3, 72) WaypointsEnv"
+
+
 def _rollout(env: HoverEnv, seed: int, actions: np.ndarray) -> np.ndarray:
     obs = [env.reset(seed=seed)[0]]
     for a in actions:
@@ -94,10 +119,12 @@ def test_vector_seed_spawns_distinct_sub_envs() -> None:
     assert len({tuple(np.round(r[:3], 9)) for r in o1}) == 16
 
 
-def test_position_setpoint_policy_hovers_at_target() -> None:
-    """The full cascade at set-point (0, 0, 1) m: never out of the box, and after the climb (2.5 s) every
-    step's reward is ≥ 95 % of the maximum 2 (an episode may end early by the 0.1 mm termination)."""
-    env = HoverEnv(action="position")
+@pytest.mark.parametrize("plant", ["pyb", "preset"])
+def test_position_setpoint_policy_hovers_at_target(plant: str) -> None:
+    """The full cascade at set-point (0, 0, 1) m: never out of the box, and after the climb (1.4 s) every
+    step's reward is ≥ 95 % of the maximum 2 until the episode ends — by the time limit, or by
+    HoverAviary's 0.1 mm termination (the instant motors of the "pyb" plant get there in about 2 s)."""
+    env = HoverEnv(action="position", plant=plant)
     env.reset(seed=0)
     rewards, pos = [], []
     for _ in range(242):
@@ -106,10 +133,10 @@ def test_position_setpoint_policy_hovers_at_target() -> None:
         pos.append(o[:3])
         if te or tr:
             break
-    assert te or len(rewards) == 242  # only the time limit or the target radius end it
-    hover = np.array(rewards[int(2.5 * 30) :])
-    assert hover.size > 10 and hover.min() >= 0.95 * 2.0
-    assert np.linalg.norm(pos[-1] - [0, 0, 1]) < 0.02
+    assert (te and not tr) or len(rewards) == 242  # only the time limit or the target radius end it
+    hover = np.array(rewards[42:])
+    assert hover.size >= 10 and hover.min() >= 0.95 * 2.0
+    assert np.linalg.norm(pos[-1] - [0, 0, 1]) < (1e-4 if te else 0.02)
 
 
 def test_hover_rotor_speed_holds_and_full_speed_climbs() -> None:
@@ -120,8 +147,8 @@ def test_hover_rotor_speed_holds_and_full_speed_climbs() -> None:
     assert abs(o[2] - o0[2]) < 1e-6  # hover speed balances the weight exactly
     for _ in range(15):
         o, *_ = env.step(np.ones(1))
-    # +5 % speed = +10.25 % thrust: a ≈ 1.0 m/s² after the motor lag → ~0.5 s · 1 m/s² ≈ 0.45 m/s
-    assert 0.35 < o[8] < 0.55
+    # +5 % speed = +10.25 % thrust: a = 0.1025 g ≈ 1.0 m/s² at once (HoverAviary's plant): 0.5 m/s in 0.5 s
+    assert 0.47 < o[8] < 0.52
 
 
 def test_ctbr_and_attitude_modes_track_their_commands() -> None:
@@ -203,6 +230,46 @@ def test_bad_arguments_name_the_fix() -> None:
         HoverVectorEnv(num_envs=2, autoreset_mode="sometimes")
     with pytest.raises(ValueError, match="render_mode"):
         HoverEnv(render_mode="window")
+    with pytest.raises(ValueError, match=r"plant 'bullet'.*pyb, preset"):
+        HoverEnv(plant="bullet")
+
+
+def test_hover_flies_the_scenario_crazyflie2() -> None:
+    """Hover-v0's drone is the airframe a scenario with ``"airframe": "crazyflie2"`` compiles to, but for
+    HoverAviary's collision half-height; the default "pyb" plant is that airframe with instant motors and no
+    rotor drag (a scenario cannot ask for those: its timestep rule wants motors slower than the control
+    period, which the envs' batched core does not need)."""
+    from dataclasses import replace
+
+    from skyemu.model.world import compile_world
+    from skyemu.scenario import from_dict
+
+    raw = {
+        "name": "cf",
+        "duration": 1,
+        "physics": {"timestep": 1 / 240, "controlRate": 240, "behaviorRate": 30, "telemetryRate": 30},
+        "players": [{"airframe": "crazyflie2"}],
+    }
+    scn, _ = from_dict(raw, source="<test>")
+    want = compile_world(scn).airframes[0]
+    preset = HoverEnv(plant="preset").task.core.af
+    assert preset == replace(want, half_size=(0.045, 0.045, 0.0125))
+    assert preset.mass == 0.027 and preset.inertia == (1.4e-5, 1.4e-5, 2.17e-5) and preset.tau_motor == 0.072
+    pyb = HoverEnv().task.core.af
+    instant = {"tau_motor": 1e-4, "tau_motor_down": 1e-4, "rotor_drag": 0.0, "rotor_drag_z": 0.0}
+    assert pyb == replace(preset, **instant)
+
+
+def test_pyb_plant_rotors_follow_the_command_within_a_step() -> None:
+    """HoverAviary's plant has no motor dynamics: one agent step after a speed change the rotors turn at the
+    commanded speed exactly; the preset's 72 ms lag is still on the way."""
+    for plant, settled in (("pyb", True), ("preset", False)):
+        env = HoverEnv(action="rotor1d", plant=plant)
+        env.reset(seed=0)
+        env.step(np.ones(1))
+        core = env.task.core
+        want = core.w_hover * 1.05
+        assert np.allclose(core.omega_rotor[0, :4], want, rtol=1e-12) == settled
 
 
 @pytest.mark.slow
@@ -244,6 +311,23 @@ def test_human_render_updates_the_web_view(monkeypatch: pytest.MonkeyPatch) -> N
         vec.step(np.ones((4, 4), dtype=np.float32))
     frames = vec._renderer._frames
     assert len(frames) == 4
-    assert np.allclose(frames[2].position, vec.task.core.pos_w[2])
+    core, shown = vec.task.core, vec._renderer.shown_origin
+    assert np.allclose(frames[2].position, core.pos_w[2] - core.origin_w[2] + shown[2])
+    assert np.allclose(shown[:, 2], 0) and np.linalg.norm(shown[1] - shown[0]) == 2.0  # a 2 × 2 grid
     vec.close()
     assert vec._renderer is None
+
+
+def test_start_attitude_quaternion_round_trips() -> None:
+    """Resets set the drawn roll/pitch/yaw through frames.quat_from_euler: the observation reads them back."""
+    from skyemu.frames import euler_deg, quat_from_euler
+
+    rpy = np.random.default_rng(4).uniform(-1.2, 1.2, (50, 3))
+    q = quat_from_euler(rpy[:, 0], rpy[:, 1], rpy[:, 2])
+    assert np.allclose(np.linalg.norm(q, axis=1), 1.0)
+    assert np.allclose(np.radians(np.stack(euler_deg(q), axis=1)), rpy)
+    env = HoverEnv(init_noise=0.4)
+    o, _ = env.reset(seed=5)
+    core = env.task.core
+    assert np.allclose(o[3:6], np.radians(np.stack(euler_deg(core.quat_w), axis=1))[0], atol=1e-6)
+    assert np.abs(o[3:6]).max() > 0.01  # the draw did tilt it

@@ -7,8 +7,9 @@ env keeps its own mission book); cars, sensors and the network run as in a norma
 
 Action modes (per component in [−1, 1]): ``velocity`` (world velocity set-point, × ``max_velocity``;
 the default), ``position`` (set-point offset from the current position, × ``position_range`` m), and the
-lower modes ``ctbr``, ``attitude`` and ``rotor`` (as in :mod:`skyemu.envs.core`; they replace the run's
-``control`` stage with the env's kernels, batched over all drones).
+lower modes ``ctbr``, ``attitude`` and ``rotor`` (as in :mod:`skyemu.envs.core`; the env fills the run's
+``control`` tick slot with its kernels, ``sim.fill("control", ..., replace=True)``, batched over all drones:
+the stage list is unchanged, the cascade just does not run).
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from skyemu.control.multirotor import K_POS_XY, K_POS_Z, MAX_RATE_RP
+from skyemu.control.multirotor import MAX_RATE_RP, gains_for
 from skyemu.envs._kernels import attitude_command, ctbr_command, kinematic_obs, rotor_command
 from skyemu.ext.contracts import RadioView, TrafficView
 from skyemu.model.arrays import B_CUTOFF_SOC, MAX_SPEED, MAX_THRUST, MAX_TILT, MAX_YAW_RATE
@@ -68,6 +69,57 @@ def agent_scenario(scn: Scenario) -> Scenario:
     return scn.model_copy(update=upd)
 
 
+def city_world(
+    size: float, city_seed: int, block: float, max_height: float, pads: list[dict[str, Any]], **extra: Any
+) -> dict[str, Any]:
+    """The ``world`` section of the built-in scenarios: a ``size`` × ``size`` m square with a 3 × 3-block
+    procedural city (blocks ``block`` m, streets 20 m, four buildings of 8 m to ``max_height`` m per block,
+    no trees, starting at (30, 30) m), the given pads and ``extra`` keys (e.g. ``baseStations``)."""
+    city = {
+        "seed": city_seed,
+        "blocksX": 3,
+        "blocksY": 3,
+        "blockSize": block,
+        "streetWidth": 20.0,
+        "buildingsPerBlock": 4,
+        "minHeight": 8.0,
+        "maxHeight": max_height,
+        "treeSpacing": 0.0,
+        "origin": [30.0, 30.0],
+    }
+    return {"size": [size, size], "origin": [0, 0], "city": city, "pads": pads, **extra}
+
+
+def lidar_quad(
+    mass_kg: float, max_thrust_n: float, tilt_deg: float, max_rpm: float, lidar: tuple[float, int, int, float]
+) -> dict[str, Any]:
+    """A player entry of the built-in scenarios: a quad of group ``A`` (12 m/s, 60 m ceiling) flown by the
+    agent, with a level LiDAR ``lidar`` = (range m, rays, sectors, points/s), not logged."""
+    rng, rays, sectors, pps = lidar
+    return {
+        "prefabName": "prefabDrone1CameraLidar",
+        "group": "A",
+        "playerFeatures": {
+            "unladenWeight": mass_kg,
+            "maxThrust": max_thrust_n,
+            "maxSpeedManufacturer": 12.0,
+            "maximumTiltAngle": tilt_deg,
+            "propellerMaxRPM": max_rpm,
+            "maxAltitude": 60.0,
+        },
+        "algorithmScripts": ["DronePIDControlled"],
+        "lidarFeatures": {
+            "lidarRange": rng,
+            "numRaysHorizontal": rays,
+            "numRaysVertical": 1,
+            "pointsPerSecond": pps,
+            "sectors": sectors,
+            "mount": "level",
+            "logRate": 0,
+        },
+    }
+
+
 class SimDrive:
     """One :class:`Simulation` per episode over a world compiled once.
 
@@ -95,6 +147,10 @@ class SimDrive:
         self.nd = self.model.n_drones
         if self.nd == 0:
             raise ValueError("the scenario has no drone: the agents are its drones")
+        if mode == "rotor" and any(af.n_rotors != 4 for af in self.model.airframes):
+            raise ValueError(
+                "action mode 'rotor' needs quadrotors (4 rotor speeds); use 'ctbr' for other frames"
+            )
         self.every = max(1, round(1.0 / (agent_hz * scenario.physics.timestep)))
         self.agent_dt = self.every * scenario.physics.timestep
         self.max_velocity = float(max_velocity)
@@ -104,6 +160,34 @@ class SimDrive:
         self.cmd = np.zeros((self.nd, 4))
         self.obs_kin = np.zeros((self.nd, 12))
         self.lidar_sectors = self._lidar_sectors()
+        self.render_mode: str | None = None
+        self.camera = (25.0, -25.0, 135.0)
+        self._renderer: Any = None
+        self._cam: Any = None
+
+    @classmethod
+    def for_env(
+        cls,
+        scenario: Any,
+        mode: str,
+        agent_hz: float,
+        max_velocity: float,
+        render_mode: str | None,
+        camera: tuple[float, float, float],
+    ) -> SimDrive:
+        """The drive of a scenario env: ``scenario`` resolved (:func:`resolve_scenario`) and handed to the
+        agent (:func:`agent_scenario`); ``render_mode`` None, ``"rgb_array"`` (:meth:`frame`, offscreen
+        camera at ``camera`` = (distance m, elevation °, azimuth °)) or ``"human"`` (the live view).
+
+        Raises:
+            ValueError: an unknown render or action mode, a scenario that is none of the accepted forms.
+        """
+        if render_mode not in (None, "rgb_array", "human"):
+            raise ValueError(f"render_mode {render_mode!r}: use None, 'rgb_array' or 'human'")
+        scn = agent_scenario(resolve_scenario(scenario))
+        drive = cls(scn, mode, agent_hz, max_velocity, viewer=_viewer_options(render_mode))
+        drive.render_mode, drive.camera = render_mode, camera
+        return drive
 
     def _lidar_sectors(self) -> int:
         n = 0
@@ -118,7 +202,7 @@ class SimDrive:
         """A fresh simulation of the scenario with ``seed`` (nothing carries over from the last one)."""
         from skyemu.sim import Simulation
 
-        self.close()
+        self._end_episode()
         net = self.scenario.network
         options: dict[str, Any] = {"network": net.mode if net is not None and net.mode != "off" else "off"}
         if options["network"] == "emu":
@@ -128,11 +212,13 @@ class SimDrive:
         self.sim = Simulation(self.scenario, record=False, seed=seed, model=self.model, options=options)
         self.cmd[:] = 0.0
         self._lower = self.mode in ("ctbr", "attitude", "rotor")
-        if self._lower:
-            for s in self.sim.stages:
-                if s.name == "control":
-                    s.fn = self._control_lower
+        if self._lower:  # the env's kernels take over the control slot (skyemu.sim.tick: `control`)
+            self.sim.fill("control", self._control_lower, replace=True)
         st = self.sim.state
+        dtc = self.sim.control_every * self.sim.dt
+        g = [gains_for(st.P, i, self.sim.gains, dtc) for i in range(self.nd)]
+        self._k_pos = np.array([x[10] for x in g])  # position-loop gains (linear region), 1/s
+        self._k_pos_z = np.array([x[13] for x in g])
         self.energy0 = st.energy_used_j.copy()
         self.collisions0 = st.collisions[: self.nd].copy()
         self._sent0, self._deliv0 = self._net_counts()
@@ -140,16 +226,23 @@ class SimDrive:
         self.sim.step(1)
 
     def _control_lower(self) -> None:
+        """The ``control`` slot in the lower modes: the agent's commands → thrust set-points (D, MAX_ROTORS),
+        through the cascade's rate (and attitude) loop; its memory is the state's cascade memory
+        ``vel_int`` (D, N_MEM), which the cascade no longer writes. Disarmed drones: no thrust, memory
+        cleared (as the cascade does)."""
         sim = self.sim
         st = sim.state
         m = self.mode
+        dtc = sim.control_every * sim.dt
         if m == "rotor":
             rotor_command(st.P, sim.g, self.cmd, 1.0, st.thrust_sp)  # ω = ω_hover·(1 + a)
         elif m == "ctbr":
-            ctbr_command(st.P, sim.gains, self.cmd, st.omega_b, st.thrust_sp)
+            ctbr_command(st.P, sim.gains, dtc, self.cmd, st.omega_b, st.vel_int, st.thrust_sp)
         else:
-            attitude_command(st.P, sim.gains, self.cmd, st.quat_w, st.omega_b, st.thrust_sp)
-        st.thrust_sp[~st.armed] = 0.0
+            attitude_command(st.P, sim.gains, dtc, self.cmd, st.quat_w, st.omega_b, st.vel_int, st.thrust_sp)
+        off = ~st.armed
+        st.thrust_sp[off] = 0.0
+        st.vel_int[off] = 0.0
 
     def act(self, actions: np.ndarray, alive: np.ndarray) -> None:
         """Set the drones' commands from (D, dim) actions in [−1, 1]; ``alive`` (D,) bool (others hover
@@ -162,10 +255,10 @@ class SimDrive:
         m = self.mode
         if m == "velocity":
             v = a * np.minimum(P[:, MAX_SPEED], self.max_velocity)[:, None]
-            k = self.sim.gains
-            # a lead point v/k ahead: the cascade's P term then asks exactly v (and the drone arms)
-            tgt[:nd, 0:2] = st.pos_w[:, 0:2] + v[:, 0:2] / k[K_POS_XY]
-            tgt[:nd, 2] = st.pos_w[:, 2] + v[:, 2] / k[K_POS_Z]
+            # a lead point v/k ahead: the cascade's P term then asks v (exactly while in its linear region
+            # below the braking limit), and the drone arms
+            tgt[:nd, 0:2] = st.pos_w[:, 0:2] + v[:, 0:2] / self._k_pos[:, None]
+            tgt[:nd, 2] = st.pos_w[:, 2] + v[:, 2] / self._k_pos_z
             tgt[:nd, 3:6] = 0.0
         elif m == "position":
             tgt[:nd, 0:3] = st.pos_w + a * self.position_range
@@ -259,7 +352,29 @@ class SimDrive:
             return np.zeros(self.nd), np.zeros(self.nd)
         return net.sent[: self.nd].astype(float), net.delivered[: self.nd].astype(float)
 
-    def close(self) -> None:
+    def frame(self, lookat: np.ndarray) -> np.ndarray | None:
+        """An (480, 640, 3) uint8 image of the offscreen camera looking at ``lookat`` (3,) m in
+        ``rgb_array`` mode; None otherwise (``human``: the viewer extension draws as the simulation runs)."""
+        if self.render_mode != "rgb_array":
+            return None
+        import mujoco
+
+        if self._renderer is None:
+            self._renderer = mujoco.Renderer(self.model.mj, 480, 640)
+            self._cam = mujoco.MjvCamera()
+            self._cam.distance, self._cam.elevation, self._cam.azimuth = self.camera
+        self._cam.lookat[:] = lookat
+        self._renderer.update_scene(self.sim.state.data, self._cam)
+        return self._renderer.render().copy()
+
+    def _end_episode(self) -> None:
         if self.sim is not None:
             self.sim.close()
             self.sim = None
+
+    def close(self) -> None:
+        """End the episode's simulation and release the renderer."""
+        self._end_episode()
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
