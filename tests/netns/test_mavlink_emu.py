@@ -117,15 +117,15 @@ def test_gcs_in_the_base_station_flies_a_drone_out_of_coverage_and_rtl_brings_it
     fs = [e for e in sim.events if e["event"] == "failsafe"]
     assert fs and fs[0]["cause"] == "datalink_lost" and fs[0]["action"] == "rtl"
     # the medium saw the MAVLink frames: UDP to/from port 14540 carrying MAVLink 2 (0xFD) frames
+    from scapy.layers.dot11 import RadioTap
     from scapy.layers.inet import UDP
-    from scapy.layers.l2 import Ether
 
     _, frames = read_pcap(str(tmp_path / "run" / "medium.pcap"))
     codec = m2.MAVLink(None)
     codec.robust_parsing = True
     heartbeats = 0
     for _t, raw in frames:
-        pkt = Ether(raw)
+        pkt = RadioTap(raw)
         if UDP in pkt and 14540 in (pkt[UDP].sport, pkt[UDP].dport):
             payload = bytes(pkt[UDP].payload)
             assert payload[:1] == b"\xfd"

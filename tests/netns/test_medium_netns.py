@@ -124,7 +124,7 @@ def test_retries_hide_moderate_per(emu: Emu) -> None:
 
 def test_pcap_of_delivered_frames_is_readable(emu: Emu, tmp_path: object) -> None:
     from skyemu.net.emu import LinkTable, MediumConfig
-    from skyemu.net.emu.pcap import LINKTYPE_ETHERNET, read_pcap
+    from skyemu.net.pcap import LINKTYPE_IEEE802_11_RADIOTAP, read_pcap
 
     path = f"{tmp_path}/medium.pcap"
     f = emu.fleet(["a", "b"])
@@ -133,10 +133,12 @@ def test_pcap_of_delivered_frames_is_readable(emu: Emu, tmp_path: object) -> Non
     assert ping(f, 0, f[1].ip, 5, 0.05)["loss"] == 0
     h.stop()
     linktype, recs = read_pcap(path)
-    assert linktype == LINKTYPE_ETHERNET
-    icmp = [fr for _, fr in recs if fr[12:14] == b"\x08\x00" and fr[23] == 1]
+    assert linktype == LINKTYPE_IEEE802_11_RADIOTAP
+    # radiotap (16 bytes) + 802.11 data header (24) + LLC/SNAP (6) + EtherType, then the IP packet
+    body = [fr[16 + 24 + 6 :] for _, fr in recs]
+    icmp = [x for x in body if x[:2] == b"\x08\x00" and x[2 + 9] == 1]
     assert len(icmp) == 10  # 5 requests + 5 replies
-    assert any(fr[12:14] == b"\x08\x06" for _, fr in recs)  # ARP
+    assert any(x[:2] == b"\x08\x06" for x in body)  # ARP
     assert all(t0 - 1 < t < time.time() + 1 for t, _ in recs)
     if shutil.which("tcpdump"):
         out = subprocess.run(["tcpdump", "-n", "-r", path], capture_output=True, text=True, check=True).stdout

@@ -202,12 +202,14 @@ class EmuLimits(_Strict):
 
 class Emulation(_Strict):
     """The emulated mode (``mode: "emu"``, see ``docs/emulation.md``): ``subnet`` of the ``wlan0``
-    addresses (base stations first), ``pcap`` (write ``medium.pcap``), ``apps`` (commands started in nodes),
-    ``groups`` (per player group or base-station name: cgroup ``cpu`` / ``memoryMb`` limits), ``uplink``
-    (routed veth from the centre base station to the host, ``10.254.0.1`` host side)."""
+    addresses (base stations first), ``pcap`` (write ``medium.pcap``: ``true`` / ``"delivered"`` every
+    received copy, ``"attempts"`` every transmission attempt per receiver with its outcome), ``apps``
+    (commands started in nodes), ``groups`` (per player group or base-station name: cgroup ``cpu`` /
+    ``memoryMb`` limits), ``uplink`` (routed veth from the centre base station to the host, ``10.254.0.1``
+    host side)."""
 
     subnet: str = "10.0.0.0/16"
-    pcap: bool = False
+    pcap: bool | Literal["delivered", "attempts"] = False
     apps: list[EmuApp] = Field(default_factory=list)
     groups: dict[str, EmuLimits] = Field(default_factory=dict)
     uplink: bool = False

@@ -345,14 +345,18 @@ def draw_exchange(
     slot_s: float,
     uniform: Callable[[], float],
     backoff: str = "random",
+    attempt_starts: list[float] | None = None,
 ) -> tuple[bool, float, int]:
     """Draw one unicast frame's DCF exchange: before attempt k a backoff (window ``cw[k]``), then success with
     probability ``1 - per`` (one ``uniform()`` draw; none when ``per`` is 0 or 1). Returns ``(delivered,
     delay s from the first channel access to the ACK or the last ACK timeout, attempts)``; at most
-    ``len(cw)`` attempts."""
+    ``len(cw)`` attempts. ``attempt_starts`` (if given) receives each attempt's start (s after the first
+    channel access, after its backoff: where its DIFS begins)."""
     spent = 0.0
     for k, w in enumerate(cw):
         bo = backoff_s(w, slot_s, uniform, backoff)
+        if attempt_starts is not None:
+            attempt_starts.append(spent + bo)
         if per <= 0.0 or (per < 1.0 and uniform() >= per):
             return True, spent + bo + ok_s, k + 1
         spent += bo + fail_s

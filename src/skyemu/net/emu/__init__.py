@@ -13,7 +13,8 @@ What lives here (root on Linux only; see ``DESIGN.md`` § Network, Emulated mode
   per-link counters the medium publishes.
 * :mod:`.mac` — 802.11-style airtime, retries and backoff (pure functions).
 * :mod:`.medium` — the frame-by-frame medium that owns every TAP fd (thread or forked process).
-* :mod:`.pcap` — a minimal libpcap writer.
+* :mod:`.capture` — ``medium.pcap``: radiotap + 802.11 records of every copy or attempt, with outcomes;
+* :mod:`.pcap` — the libpcap writer and reader (re-exported from :mod:`skyemu.net.pcap`).
 * :mod:`.udp` — ``UdpTransport``: the application transport over real UDP sockets held inside the nodes.
 * :mod:`.backend` — ``EmuBackend``: everything an emulated run needs (root check, run, fleet, medium driven
   by the channel, transport, scenario apps, real-time pacing, cleanup); the network extension's hook.

@@ -246,7 +246,7 @@ class EmuBackend:
             timing=self.timing,
             queue_limit=self.cfg.mac.queueLimit,
             seed=int(seed.generate_state(1)[0]),
-            pcap_path=str(self.run_dir / "medium.pcap") if emu.pcap else None,
+            capture=self._capture_spec(),
         )
         self.medium = Medium(self.fleet.tap_fds, self.fleet.macs, self.links, mcfg).start(medium_mode, m)
         self.transport = UdpTransport(
@@ -262,6 +262,24 @@ class EmuBackend:
         for k, app in enumerate(emu.apps):  # allowed by policy.check_apps; unprivileged unless asked
             self.start_app(app.node, list(app.cmd), label=str(k), user=app.user or policy.DEFAULT_APP_USER)
         self.sim.ensure_paced()
+
+    def _capture_spec(self) -> Any:
+        """``medium.pcap`` settings from ``emulation.pcap`` (None: no capture)."""
+        from skyemu.net.emu.capture import CaptureSpec
+
+        mode = self.cfg.emulation.pcap
+        if not mode:
+            return None
+        radio = self.cfg.baseStationRadio
+        return CaptureSpec(
+            str(self.run_dir / "medium.pcap"),
+            attempts=mode == "attempts",
+            freq_mhz=round(radio.freq_hz() / 1e6),
+            mode=radio.mode,
+            noise_dbm=[float(x) for x in np.broadcast_to(self.radio.noise_dbm, (len(self.names),))],
+            stations=[bool(x) for x in self.is_bs],
+            names=list(self.names),
+        )
 
     # ------------------------------------------------------------------------------------ link table
     def _gateway(self, i: int) -> int | None:

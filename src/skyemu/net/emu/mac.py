@@ -128,24 +128,42 @@ class MacTiming:
 
     # ---- draws ------------------------------------------------------------------------------------
     def unicast(
-        self, nbytes: int, rate_mbit_s: float, per: float, reachable: bool, uniform: Callable[[], float]
+        self,
+        nbytes: int,
+        rate_mbit_s: float,
+        per: float,
+        reachable: bool,
+        uniform: Callable[[], float],
+        starts_us: list[float] | None = None,
     ) -> tuple[bool, int, float]:
         """Transmit one unicast frame (:func:`skyemu.net.mac.draw_exchange`; ``reachable`` False ⇒ every
         attempt fails). Returns ``(delivered, attempts, airtime_us)`` from access start to the end of the
-        last ACK (or ACK timeout)."""
+        last ACK (or ACK timeout). ``starts_us`` (if given) receives the start of each attempt's DATA, µs
+        after the access start (after its backoff and DIFS)."""
         p = per if reachable else 1.0
         if self._wire(rate_mbit_s):
             d = 8.0 * nbytes / rate_mbit_s
             if p <= 0.0 or (p < 1.0 and uniform() >= p):
+                if starts_us is not None:
+                    starts_us.append(0.0)
                 return True, 1, d
-            return self._ideal_fail(p, d, uniform)
+            return self._ideal_fail(p, d, uniform, starts_us)
         ok_s, fail_s = mac.attempt_times_s(self.mode, nbytes, float(rate_mbit_s), False, self.freq_hz)
         cw, slot = mac.contention(self.mode, self.retry_limit, self.freq_hz)
-        ok, delay_s, attempts = mac.draw_exchange(p, ok_s, fail_s, cw, slot, uniform, self.backoff)
+        starts_s: list[float] | None = [] if starts_us is not None else None
+        ok, delay_s, attempts = mac.draw_exchange(p, ok_s, fail_s, cw, slot, uniform, self.backoff, starts_s)
+        if starts_us is not None and starts_s is not None:
+            starts_us.extend(s * 1e6 + self.difs_us for s in starts_s)
         return ok, attempts, delay_s * 1e6
 
-    def _ideal_fail(self, p: float, d: float, uniform: Callable[[], float]) -> tuple[bool, int, float]:
+    def _ideal_fail(
+        self, p: float, d: float, uniform: Callable[[], float], starts_us: list[float] | None = None
+    ) -> tuple[bool, int, float]:
+        if starts_us is not None:
+            starts_us.append(0.0)
         for k in range(2, self.retry_limit + 1):
+            if starts_us is not None:
+                starts_us.append((k - 1) * d)
             if p < 1.0 and uniform() >= p:
                 return True, k, k * d
         return False, self.retry_limit, self.retry_limit * d

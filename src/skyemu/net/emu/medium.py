@@ -50,9 +50,9 @@ from typing import Any
 import numpy as np
 
 from skyemu.net.emu._libc import TimerFd, set_parent_death_signal
+from skyemu.net.emu.capture import AirCapture, CaptureSpec
 from skyemu.net.emu.links import LinkCounters, LinkTable
 from skyemu.net.emu.mac import MacTiming
-from skyemu.net.emu.pcap import PcapWriter
 from skyemu.net.emu.procs import ProcIdentity
 from skyemu.net.emu.tap import MAX_FRAME as _MAX_FRAME
 
@@ -77,7 +77,11 @@ class MediumConfig:
         broadcast_rate_mbit_s: rate for broadcast airtime (default: the lowest ``rate_mbit_s`` from the
             sender to a node that hears it).
         seed: RNG seed.
-        pcap_path: write every delivered frame (one record per receiver) to this pcap file.
+        pcap_path: write every delivered copy (one record per receiver) to this pcap file (radiotap +
+            802.11, :mod:`skyemu.net.emu.capture`), with default radio fields (use ``capture`` for the
+            nodes' noise floors, base stations and every attempt).
+        capture: the full capture settings (:class:`~skyemu.net.emu.capture.CaptureSpec`); overrides
+            ``pcap_path``.
         early_delivery_us: frames due this soon are written immediately.
         batch: frames read from one TAP per wake-up before serving the others.
         counters_flush_s: how often counters are published to :class:`LinkCounters`.
@@ -95,6 +99,7 @@ class MediumConfig:
     broadcast_rate_mbit_s: float | None = None
     seed: int = 0
     pcap_path: str | None = None
+    capture: CaptureSpec | None = None
     early_delivery_us: float = 20.0
     batch: int = 64
     counters_flush_s: float = 0.1
@@ -105,6 +110,16 @@ class MediumConfig:
     def __post_init__(self) -> None:
         if self.queue_limit < 1 or not self.queue_airtime_us > 0 or not self.quantum_us > 0:
             raise ValueError("queue_limit must be >= 1, queue_airtime_us and quantum_us > 0")
+
+    def capture_spec(self) -> CaptureSpec | None:
+        """``capture``, or one made from ``pcap_path`` and the timing (None: no capture)."""
+        if self.capture is not None:
+            return self.capture
+        if self.pcap_path is None:
+            return None
+        t = self.timing
+        freq = t.freq_hz or (5.18e9 if t.mode == "a" else 2.412e9)
+        return CaptureSpec(self.pcap_path, freq_mhz=round(freq / 1e6), mode=t.mode)
 
 
 def _sinr_db(signal_dbm: float, interference_dbm: float, noise_mw: float) -> float:
@@ -145,7 +160,8 @@ class Medium:
         if len(doms) != n:
             raise ValueError("domains must have one entry per node")
         self._dom = doms
-        #: per node: waiting frames [arrival s, dst (-1 broadcast), frame, estimated airtime µs, collisions]
+        #: per node: waiting frames [arrival s, dst (-1 broadcast), frame, estimated airtime µs, collisions,
+        #: attempts so far, 802.11 sequence number (-1 until first sent)]
         self._queues: list[deque[list[Any]]] = [deque() for _ in range(n)]
         self._backlog_us = [0.0] * n  #: estimated airtime of the waiting frames
         self._air_end = [0.0] * n  #: end of the node's own frame on the air (s)
@@ -155,7 +171,7 @@ class Medium:
         self._in_sched = [False] * n
         self._turn = 0
         self._inflight: list[tuple[float, float, int, dict[int, list[Any]]]] = []  #: (start, end, src, cells)
-        #: deliveries (t, seq, dst, frame, cell = [received, src, queue item or None])
+        #: deliveries (t, seq, dst, frame, cell = [received, src, queue item or None, capture info or None])
         self._heap: list[tuple[float, int, int, bytes, list[Any]]] = []
         self._seq = 0
         self._rng = np.random.default_rng(cfg.seed)
@@ -164,6 +180,9 @@ class Medium:
         self._cnt: dict[tuple[int, int], list[int]] = {}
         self._unknown = [0] * n
         self.collisions = 0  #: frame copies lost to an overlapping (hidden) transmission
+        #: receives every copy's outcome (:class:`~skyemu.net.emu.capture.AirCapture`; set by :meth:`run`)
+        self.capture: AirCapture | None = None
+        self._txseq = [0] * n  #: next 802.11 sequence number per transmitter
         self._gen = -1
         self._per: list[list[float]] = []
         self._rate: list[list[float]] = []
@@ -262,7 +281,7 @@ class Medium:
             return
         if dst >= 0:
             self._count(src, dst)[_TX] += 1
-        q.append([now, dst, frame, est, 0])
+        q.append([now, dst, frame, est, 0, 0, -1])
         self._backlog_us[src] += est
         if not self._in_sched[src]:
             self._turn += 1
@@ -317,47 +336,71 @@ class Medium:
 
     def _send_wired(self, src: int, item: list[Any], start: float) -> None:
         """Deliver a frame over a wired link after its serialisation time and the link delay."""
-        _, dst, frame, _, _ = item
+        dst, frame = item[1], item[2]
         c = self._count(src, dst)
         c[_ATT] += 1
         ser = 8 * len(frame) / (self._rate[src][dst] * 1e6)
         self._seq += 1
         t = start + ser + self._delay[src][dst]
-        heapq.heappush(self._heap, (t, self._seq, dst, frame, [True, src, item]))
+        heapq.heappush(self._heap, (t, self._seq, dst, frame, [True, src, item, None]))
 
     def _transmit(self, src: int, item: list[Any], start: float) -> float:
         """Put one frame on the air at ``start``: draw its outcome, check overlapping transmissions,
         schedule deliveries; returns its airtime (µs)."""
-        _, dst, frame, _, _ = item
+        dst, frame = item[1], item[2]
         nbytes = len(frame)
         cells: dict[int, list[Any]] = {}
+        cap = self.capture
+        if cap is not None and item[6] < 0:
+            item[6] = self._txseq[src]
+            self._txseq[src] += 1
         if dst < 0:
-            air_us = self.timing.broadcast_us(nbytes, self._bc_rate[src], self.uniform)
+            rate = self._bc_rate[src]
+            air_us = self.timing.broadcast_us(nbytes, rate, self.uniform)
             end = start + air_us * 1e-6
+            t_data = end - self.timing.duration_us(nbytes, rate) * 1e-6  # broadcast: backoff, DIFS, DATA
             per_row = self._per[src]
             delay_row = self._delay[src]
+            rssi_row = self._rssi[src]
             for j in self._hear[src]:
                 c = self._count(src, j)
                 c[_TX] += 1
                 c[_ATT] += 1
                 p = per_row[j]
+                info = None if cap is None else (t_data, rate, rssi_row[j], 1, item[6])
                 if p <= 0.0 or (p < 1.0 and self.uniform() >= p):
-                    cell = cells[j] = [True, src, None]
+                    cell = cells[j] = [True, src, None, info]
                     self._seq += 1
                     heapq.heappush(self._heap, (end + delay_row[j], self._seq, j, frame, cell))
                 else:
                     c[_LOST] += 1
+                    if cap is not None:
+                        cap.copy(t_data, src, j, frame, rate, rssi_row[j], 1, item[6], "per")
         else:
             rate = self._rate[src][dst]
             reach = self._reach[src][dst]
             if rate <= 0:
                 rate, reach = self.timing.ack_rate_mbit_s, False
-            ok, attempts, air_us = self.timing.unicast(nbytes, rate, self._per[src][dst], reach, self.uniform)
+            starts: list[float] | None = None if cap is None else []
+            ok, attempts, air_us = self.timing.unicast(
+                nbytes, rate, self._per[src][dst], reach, self.uniform, starts
+            )
             end = start + air_us * 1e-6
             c = self._count(src, dst)
             c[_ATT] += attempts
+            info = None
+            if cap is not None and starts is not None:
+                rssi, first = self._rssi[src][dst], item[5]
+                why = "per" if reach else "unreachable"
+                for k in range(attempts - ok):  # the failed attempts are final now
+                    cap.copy(
+                        start + starts[k] * 1e-6, src, dst, frame, rate, rssi, first + k + 1, item[6], why
+                    )
+                if ok:  # the successful one is decided on arrival (a hidden transmission may still hit it)
+                    info = (start + starts[attempts - 1] * 1e-6, rate, rssi, first + attempts, item[6])
+            item[5] += attempts
             if ok:
-                cell = cells[dst] = [True, src, item]
+                cell = cells[dst] = [True, src, item, info]
                 self._seq += 1
                 heapq.heappush(self._heap, (end + self._delay[src][dst], self._seq, dst, frame, cell))
             else:
@@ -394,7 +437,12 @@ class Medium:
     def _arrived(self, dst: int, frame: bytes, cell: list[Any], now: float) -> bool:
         """Book a due delivery: True if it is received; a collided unicast frame goes back to the head of
         its sender's queue for another try (``retry_limit`` attempts in all), else counts as lost."""
-        ok, src, item = cell
+        ok, src, item, info = cell
+        if info is not None and self.capture is not None:
+            t_data, rate, rssi, attempt, seq = info
+            self.capture.copy(
+                t_data, src, dst, frame, rate, rssi, attempt, seq, "delivered" if ok else "collision"
+            )
         c = self._count(src, dst)
         if ok:
             c[_RX] += 1
@@ -461,8 +509,8 @@ class Medium:
             ep.register(fd, select.EPOLLIN)
         ep.register(timer.fd, select.EPOLLIN)
         ep.register(stop_fd, select.EPOLLIN)
-        pcap = PcapWriter(cfg.pcap_path) if cfg.pcap_path else None
-        wall_offset = time.time() - time.monotonic()
+        spec = cfg.capture_spec()
+        pcap = self.capture = AirCapture(spec, self.n) if spec is not None else None
         read, write, mono = os.read, os.write, time.monotonic
         heap, on_frame, timer_fd = self._heap, self.on_frame, timer.fd
         service, next_wake, arrived = self.service, self.next_wake, self._arrived
@@ -502,8 +550,6 @@ class Medium:
                     if arrived(d, f, cell, t):
                         with contextlib.suppress(OSError):
                             write(fds[d], f)
-                        if pcap is not None:
-                            pcap.write(t + wall_offset, f)
                     elif self._sched and self._sched[0][0] <= now + tol:
                         service(now + tol)  # a collided frame's retry
                 wake = next_wake()
@@ -513,7 +559,7 @@ class Medium:
                 if now >= next_flush:
                     self.flush_counters()
                     if pcap is not None:
-                        pcap.flush()
+                        pcap.flush(now)
                     next_flush = now + flush_every
         finally:
             self.flush_counters()
