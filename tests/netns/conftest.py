@@ -27,6 +27,26 @@ def _why_unavailable() -> str | None:
 
 
 REASON = _why_unavailable()
+
+
+@pytest.fixture(scope="session", autouse=True)
+def private_run_index(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Path]:
+    """Every run, cleanup and ``skyemu`` subprocess of these tests indexes its runs (and leaves its
+    tombstones) in a private folder (``$SKYEMU_RUN_INDEX``), never in the host's ``/run/skyemu``."""
+    from skyemu.net.emu.manifest import INDEX_ENV
+
+    d = tmp_path_factory.mktemp("run-index")
+    old = os.environ.get(INDEX_ENV)
+    os.environ[INDEX_ENV] = str(d)
+    try:
+        yield d
+    finally:
+        if old is None:
+            os.environ.pop(INDEX_ENV, None)
+        else:
+            os.environ[INDEX_ENV] = old
+
+
 needs_netns = pytest.mark.skipif(REASON is not None, reason=REASON or "")
 needs_ping = pytest.mark.skipif(shutil.which("ping") is None, reason="ping not installed (iputils-ping)")
 

@@ -16,6 +16,7 @@ from pathlib import Path
 import pytest
 
 from conftest import REASON, Emu, needs_netns, ping
+from skyemu.net.emu.manifest import index_path
 
 pytestmark = needs_netns
 
@@ -102,7 +103,7 @@ def test_cleanup_after_sigkill_removes_everything(killed_run: tuple[str, Path]) 
     with IPRoute() as host:
         assert not host.link_lookup(ifname=uplink[0])
     assert not any(os.path.isdir(c) for c in m["cgroups"])
-    assert not os.path.exists(f"/run/skyemu/{rid}.json")
+    assert not os.path.exists(index_path() / f"{rid}.json")
     assert json.loads(path.read_text())["state"] == "cleaned"
 
 
@@ -121,7 +122,7 @@ def test_cleanup_never_touches_another_live_run(emu: Emu, killed_run: tuple[str,
     assert again.already_cleaned and not again.killed and not again.strays and not again.netns_removed
     assert all(os.path.exists(n.netns_path) for n in mine.nodes)
     assert sleeper.poll() is None
-    assert os.path.exists(f"/run/skyemu/{emu.run.run_id}.json")
+    assert os.path.exists(index_path() / f"{emu.run.run_id}.json")
     assert not any(os.path.exists(f"/run/netns/{n}") for n in m["netns"])
     if shutil.which("ping"):
         assert ping(mine, 0, mine[1].ip, 3, 0.05)["loss"] == 0  # the live run still works
@@ -174,7 +175,7 @@ def test_tombstone_lets_a_second_cleanup_kill_strays(tmp_path: Path) -> None:
         stray = first.strays[0]
         assert b"sleep" in Path(f"/proc/{stray}/cmdline").read_bytes()
         assert not any(n.startswith(f"se-{rid}-") for n in os.listdir("/run/netns"))  # names are gone
-        assert not os.path.exists(f"/run/skyemu/{rid}.json")
+        assert not os.path.exists(index_path() / f"{rid}.json")
         stone = next(s for s in read_tombstones() if s["run_id"] == rid)
         assert len(stone["pinned_netns"]) == 1
         (looked,) = cleanup(rid)  # without --kill-strays: found again, left alone
@@ -186,6 +187,23 @@ def test_tombstone_lets_a_second_cleanup_kill_strays(tmp_path: Path) -> None:
             or b"sleep" not in Path(f"/proc/{stray}/cmdline").read_bytes()
         )
         stone = next(s for s in read_tombstones() if s["run_id"] == rid)
-        assert stone["pinned_netns"] == [] and not os.path.exists(f"/run/skyemu/cleaned/{rid}")
+        assert stone["pinned_netns"] == [] and not os.path.exists(str(index_path() / "cleaned" / rid))
     finally:
         cleanup(rid, kill_strays=True)
+
+
+@needs_netns
+def test_runs_of_the_tests_index_privately_and_leave_no_tombstone_on_the_host(tmp_path: Path) -> None:
+    """``$SKYEMU_RUN_INDEX`` (set for every test here) moves the index and the tombstones out of
+    ``/run/skyemu``: a run and its cleanup leave nothing in the host's folder."""
+    from skyemu.net.emu import INDEX_DIR, Run
+    from skyemu.net.emu.cleanup import read_tombstones
+
+    assert index_path() != INDEX_DIR
+    run = Run.create(tmp_path / "run")
+    rid = run.run_id
+    assert (index_path() / f"{rid}.json").exists() and not (INDEX_DIR / f"{rid}.json").exists()
+    run.close()
+    assert any(s["run_id"] == rid for s in read_tombstones())
+    assert (index_path() / "cleaned" / f"{rid}.json").exists()
+    assert not (INDEX_DIR / "cleaned" / f"{rid}.json").exists()

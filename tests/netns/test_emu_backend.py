@@ -21,6 +21,7 @@ import pytest
 from tests.conftest import make_scenario
 from tests.netns.conftest import REASON, needs_netns, needs_ping, ping
 
+from skyemu.net.emu.manifest import index_path
 from skyemu.sim import Simulation
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -369,7 +370,7 @@ def test_sigkill_of_a_run_then_net_cleanup_leaves_nothing(tmp_path):
         )
     links = subprocess.run(["ip", "-o", "link"], capture_output=True, text=True).stdout
     assert f"se{rid}" not in links
-    assert not Path(f"/run/skyemu/{rid}.json").exists()
+    assert not (index_path() / f"{rid}.json").exists()
 
 
 @needs_netns

@@ -11,6 +11,7 @@ from pathlib import Path
 import pytest
 
 from conftest import Emu, needs_netns, needs_ping
+from skyemu.net.emu.manifest import index_path
 
 pytestmark = needs_netns
 
@@ -49,7 +50,7 @@ def test_fleet_up_creates_named_namespaces_with_wlan0(emu: Emu) -> None:
         assert int(n.mac.split(":")[0], 16) & 2  # locally administered
     m = json.loads(Path(emu.run.manifest.path).read_text())
     assert set(m["netns"]) == {n.netns for n in f.nodes}
-    idx = json.loads(Path(f"/run/skyemu/{rid}.json").read_text())
+    idx = json.loads((index_path() / f"{rid}.json").read_text())
     assert idx["manifest"] == str(emu.run.manifest.path) and idx["owner"]["pid"] == os.getpid()
     f.down()
     assert not any(os.path.exists(f"/run/netns/{n.netns}") for n in f.nodes)

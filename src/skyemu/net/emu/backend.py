@@ -56,7 +56,7 @@ import numpy as np
 
 from skyemu.net.emu.links import LinkTable
 from skyemu.net.emu.mac import MacTiming
-from skyemu.net.emu.manifest import INDEX_DIR, Run
+from skyemu.net.emu.manifest import Run
 from skyemu.net.emu.medium import Medium, MediumConfig, MediumHandle
 from skyemu.net.emu.nodes import Fleet, NodeSpec
 from skyemu.net.emu.udp import UdpTransport
@@ -105,7 +105,7 @@ class EmuBackend:
         gateway: ``gateway(i) -> node index of i's serving station | None`` (default: the link state's).
         link_state: the run's shared :class:`~skyemu.net.linkstate.LinkState` (default: an own one).
         medium_mode: ``"process"`` (default) or ``"thread"``.
-        index_dir: where live runs are indexed.
+        index_dir: where live runs are indexed (default ``$SKYEMU_RUN_INDEX``, else ``/run/skyemu``).
     """
 
     def __init__(
@@ -118,7 +118,7 @@ class EmuBackend:
         *,
         link_state: LinkState | None = None,
         medium_mode: str = "process",
-        index_dir: Path = INDEX_DIR,
+        index_dir: Path | None = None,
     ) -> None:
         from skyemu.net.config import Network
         from skyemu.net.emu import policy
@@ -204,7 +204,7 @@ class EmuBackend:
             )
         return specs
 
-    def _build(self, medium_mode: str, index_dir: Path) -> None:
+    def _build(self, medium_mode: str, index_dir: Path | None) -> None:
         from skyemu.ext.errors import SetupError
         from skyemu.net.emu import policy
 

@@ -26,9 +26,9 @@ from pathlib import Path
 
 from skyemu.net.emu.cgroups import pids_in, remove_cgroup_dirs
 from skyemu.net.emu.manifest import (
-    INDEX_DIR,
     RUN_ID_RE,
     Manifest,
+    index_path,
     read_index,
     remove_index,
     write_json_atomic,
@@ -58,7 +58,7 @@ class CleanupReport:
 def cleanup(
     run_id: str | None = None,
     *,
-    index_dir: Path = INDEX_DIR,
+    index_dir: Path | None = None,
     kill_strays: bool = False,
     timeout_s: float = 2.0,
 ) -> list[CleanupReport]:
@@ -66,6 +66,7 @@ def cleanup(
     indexed run whose owner process is gone (``run_id=None``). Runs with a live owner are never touched
     by the ``None`` form. ``kill_strays`` also terminates unlisted processes found inside the run's
     namespaces (otherwise they are only reported, and keep their namespace alive anonymously)."""
+    index_dir = index_path(index_dir)
     reports = []
     live = set()
     for entry in read_index(index_dir):
@@ -101,9 +102,10 @@ def cleanup(
 
 
 def cleanup_manifest(
-    manifest: Manifest, *, index_dir: Path = INDEX_DIR, kill_strays: bool = False, timeout_s: float = 2.0
+    manifest: Manifest, *, index_dir: Path | None = None, kill_strays: bool = False, timeout_s: float = 2.0
 ) -> CleanupReport:
     """Remove everything ``manifest`` lists, mark it cleaned and delete its index entry."""
+    index_dir = index_path(index_dir)
     rid = manifest.run_id
     d = manifest.data
     rep = CleanupReport(rid)
@@ -217,8 +219,9 @@ def _write_tombstone(
         rep.errors.append(f"tombstone not written ({e})")
 
 
-def read_tombstones(index_dir: Path = INDEX_DIR) -> list[dict[str, object]]:
+def read_tombstones(index_dir: Path | None = None) -> list[dict[str, object]]:
     """Every readable tombstone of an already cleaned run (oldest pin-free ones are pruned)."""
+    index_dir = index_path(index_dir)
     d = _stone_dir(index_dir)
     out = []
     try:
@@ -247,13 +250,14 @@ def read_tombstones(index_dir: Path = INDEX_DIR) -> list[dict[str, object]]:
 
 def cleanup_tombstone(
     stone: dict[str, object],
-    index_dir: Path = INDEX_DIR,
+    index_dir: Path | None = None,
     *,
     kill_strays: bool = False,
     timeout_s: float = 2.0,
 ) -> CleanupReport:
     """Second pass over an already cleaned run: kill its listed processes that are somehow still alive,
     find (and with ``kill_strays`` kill) processes in its pinned namespaces, drop pins left empty."""
+    index_dir = index_path(index_dir)
     rid = str(stone["run_id"])
     rep = CleanupReport(rid, already_cleaned=True)
     me = os.getpid()

@@ -10,7 +10,8 @@ The manifest (``<run_dir>/manifest.json``) lists every namespace, interface, pro
 created. It is rewritten atomically (temporary file + ``os.replace``) *before* a resource is created
 (write-ahead) or right after a process starts, so a SIGKILLed run leaves a manifest that covers everything
 it made; cleanup tolerates listed resources that never came to exist. The index ``/run/skyemu/<runid>.json``
-points to the manifest and names the owner process by ``(pid, start_time)``.
+(another folder with ``$SKYEMU_RUN_INDEX``) points to the manifest and names the owner process by
+``(pid, start_time)``.
 """
 
 from __future__ import annotations
@@ -28,15 +29,26 @@ from typing import Any
 
 from skyemu.net.emu.procs import ProcIdentity
 
-INDEX_DIR = Path("/run/skyemu")
+INDEX_DIR = Path("/run/skyemu")  #: the host's index of live runs (and tombstones of cleaned ones)
+INDEX_ENV = "SKYEMU_RUN_INDEX"  #: environment variable naming another index folder (tests, sandboxes)
+
+
+def index_path(index_dir: Path | str | None = None) -> Path:
+    """The index folder to use: ``index_dir`` if given, else ``$SKYEMU_RUN_INDEX`` if set, else
+    ``/run/skyemu``. Runs and cleanups with a private index never see (or leave tombstones in) the host's."""
+    if index_dir is not None:
+        return Path(index_dir)
+    env = os.environ.get(INDEX_ENV)
+    return Path(env) if env else INDEX_DIR
 MANIFEST_NAME = "manifest.json"
 RUN_ID_RE = re.compile(r"^[0-9a-f]{6}$")
 _NODE_RE = re.compile(r"[^A-Za-z0-9_.-]")
 IFNAMSIZ = 15
 
 
-def new_run_id(index_dir: Path = INDEX_DIR) -> str:
+def new_run_id(index_dir: Path | None = None) -> str:
     """A fresh 6-hex-character run id not used by any indexed or tombstoned run or existing namespace."""
+    index_dir = index_path(index_dir)
     for _ in range(1000):
         rid = secrets.token_hex(3)
         taken = (
@@ -184,10 +196,11 @@ class Run:
         self.closed = False
 
     @classmethod
-    def create(cls, run_dir: str | os.PathLike[str], *, index_dir: Path = INDEX_DIR) -> Run:
+    def create(cls, run_dir: str | os.PathLike[str], *, index_dir: Path | None = None) -> Run:
         """Draw a run id, write an empty manifest in ``run_dir`` and the index entry."""
         run_dir = Path(run_dir).resolve()
         run_dir.mkdir(parents=True, exist_ok=True)
+        index_dir = index_path(index_dir)
         rid = new_run_id(index_dir)
         owner = ProcIdentity.self()
         manifest = Manifest.new(run_dir / MANIFEST_NAME, rid, owner)
@@ -224,8 +237,9 @@ def write_index(index_dir: Path, run_id: str, manifest_path: Path, owner: ProcId
     raise OSError(f"cannot write run index {path}")
 
 
-def read_index(index_dir: Path = INDEX_DIR) -> list[dict[str, Any]]:
+def read_index(index_dir: Path | None = None) -> list[dict[str, Any]]:
     """Every readable index entry (``{run_id, manifest, owner, path}``), skipping foreign files."""
+    index_dir = index_path(index_dir)
     out = []
     for name in sorted(_listdir(index_dir)):
         rid = name.removesuffix(".json")
