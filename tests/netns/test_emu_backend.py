@@ -128,8 +128,9 @@ def test_ping_between_two_nodes_through_the_medium(backends):
     assert r["received"] == 0
 
 
-def _predict_ping(per, rate, retry_limit, nbytes=98, samples=20000):
-    """(loss, mean airtime ms of a successful request + reply) from the medium's own timing model."""
+def _predict_ping(per, rate, retry_limit, nbytes=98, samples=20000, q=10):
+    """(loss, mean airtime ms of a successful request + reply, its ``q``-th percentile ms) from the medium's
+    own timing model."""
     from skyemu.net.emu import MacTiming
 
     timing = MacTiming(retry_limit=retry_limit)
@@ -143,32 +144,37 @@ def _predict_ping(per, rate, retry_limit, nbytes=98, samples=20000):
             ok_air.append(a1[2] + a2[2])
         else:
             fails += 1
-    return fails / samples, float(np.mean(ok_air)) / 1e3 if ok_air else float("nan")
+    if not ok_air:
+        return fails / samples, float("nan"), float("nan")
+    air = np.asarray(ok_air) / 1e3
+    return fails / samples, float(np.mean(air)), float(np.percentile(air, q))
 
 
 @needs_netns
 @needs_ping
 def test_rtt_and_loss_follow_the_channel_at_three_distances(backends):
+    """Ping RTT = host overhead (kernel, scheduling) + the medium's airtime. The overhead is estimated in the
+    same ping run as the RTT (its 10th percentile minus the model's 10th percentile of airtime): an overhead
+    measured in another window (an earlier baseline ping) drifts by milliseconds on a loaded host, and
+    subtracting it gave a negative "RTT" once."""
     _sim, b = backends(scenario(network={"mac": {"retryLimit": 1}}))
     static_arp(b)
     drone = b.fleet["DRO001A"].ip
-    place(b, antenna_distance_pos(5.0))
-    base = ping(b.fleet, "bs1", drone, 100, 0.005)
-    base_rtt = float(np.median(base["rtts_ms"]))
-    base_air = _predict_ping(0.0, float(b.links.array("rate_mbit_s")[1, 0]), 1)[1]
     results = []
     for d in (120.0, 250.0, 290.0):  # 24 Mbit/s PER ~0.1, 6 Mbit/s PER ~0.15, 2 Mbit/s PER ~0.3
         place(b, antenna_distance_pos(d))
         per = float(b.links.array("per")[1, 0])
         rate = float(b.links.array("rate_mbit_s")[1, 0])
         assert b.links.array("per")[0, 1] == pytest.approx(per, abs=0.02)
-        loss_pred, air_ms = _predict_ping(per, rate, 1)
+        loss_pred, air_ms, air_p10 = _predict_ping(per, rate, 1)
         r = ping(b.fleet, "bs1", drone, 400, 0.005)
-        # mean of the retries' delay distribution without the top 1 % (host scheduling stalls, not the medium)
         rtts = np.sort(np.asarray(r["rtts_ms"], float))
-        rtt = float(np.mean(rtts[: max(1, int(len(rtts) * 0.99))])) - (base_rtt - base_air)
-        results.append((d, per, rate, loss_pred, r["loss"], air_ms, rtt))
+        overhead = float(np.percentile(rtts, 10)) - air_p10  # the host's share, in this very window
+        # mean of the delay distribution without the top 1 % (host scheduling stalls, not the medium)
+        rtt = float(np.mean(rtts[: max(1, int(len(rtts) * 0.99))])) - overhead
+        results.append((d, per, rate, loss_pred, r["loss"], air_ms, rtt, overhead))
         assert r["loss"] == pytest.approx(loss_pred, abs=0.06 + 0.3 * loss_pred), results
+        assert overhead > -0.05, results  # nothing crosses the medium faster than its airtime
         assert rtt == pytest.approx(air_ms, rel=0.25, abs=0.3), results
     assert results[0][6] < results[1][6] < results[2][6]  # slower rates, more retries: longer RTT
 

@@ -40,6 +40,8 @@ def index_path(index_dir: Path | str | None = None) -> Path:
         return Path(index_dir)
     env = os.environ.get(INDEX_ENV)
     return Path(env) if env else INDEX_DIR
+
+
 MANIFEST_NAME = "manifest.json"
 RUN_ID_RE = re.compile(r"^[0-9a-f]{6}$")
 _NODE_RE = re.compile(r"[^A-Za-z0-9_.-]")

@@ -25,8 +25,9 @@ Queues and channel access (airtime fairness, as Linux mac80211's airtime schedul
   rate, then every node ``j`` with ``cca[s, j]`` gets a copy unless its own PER draw fails (no retries);
 * unicast to a MAC that is no node: counted (``unknown_dst``) and dropped at once.
 
-Transmissions start at ``max(channel free, frame arrival)`` in monotonic time, so the schedule does not
-drift when the loop wakes up late. Deliveries wait in a heap keyed by (time, sequence); frames due within
+Transmissions start at ``max(channel free, frame arrival)`` in monotonic time (a frame's arrival is the
+moment it was read from its TAP, not the loop's wake-up: a frame written while the loop was reading others
+must not start its airtime before it existed), so the schedule does not drift when the loop wakes up late. Deliveries wait in a heap keyed by (time, sequence); frames due within
 ``early_delivery_us`` are written at once. Randomness: one ``numpy.random.Generator`` seeded from
 ``MediumConfig.seed`` (uniforms drawn in blocks). The link table is re-read whenever its generation changes.
 """
@@ -542,7 +543,7 @@ class Medium:
                             with contextlib.suppress(KeyError, ValueError):
                                 ep.unregister(fd)
                             break
-                        on_frame(src, frame, now)
+                        on_frame(src, frame, mono())  # stamped when read: never before it existed
                 now = mono()
                 service(now + tol)
                 while heap and heap[0][0] <= now + tol:
