@@ -27,7 +27,8 @@ Queues and channel access (airtime fairness, as Linux mac80211's airtime schedul
 
 Transmissions start at ``max(channel free, frame arrival)`` in monotonic time (a frame's arrival is the
 moment it was read from its TAP, not the loop's wake-up: a frame written while the loop was reading others
-must not start its airtime before it existed), so the schedule does not drift when the loop wakes up late. Deliveries wait in a heap keyed by (time, sequence); frames due within
+must not start its airtime before it existed), so the schedule does not drift when the loop wakes up
+late. Deliveries wait in a heap keyed by (time, sequence); frames due within
 ``early_delivery_us`` are written at once. Randomness: one ``numpy.random.Generator`` seeded from
 ``MediumConfig.seed`` (uniforms drawn in blocks). The link table is re-read whenever its generation changes.
 """
