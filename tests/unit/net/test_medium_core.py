@@ -139,7 +139,7 @@ def test_link_table_update_and_validation() -> None:
         lt.update(snr=1.0)
     m = medium(lt)
     lt.update(reachable=False)
-    assert m.refresh_links() and m._reach[0][1] is False
+    assert m.refresh_links() and m._link(0, 1)[2] is False
 
 
 def test_counters_add() -> None:

@@ -111,6 +111,24 @@ class LinkTable:
         """A copy of one field."""
         return self._a[field].copy()
 
+    def read_arrays(
+        self, out: dict[str, np.ndarray] | None = None
+    ) -> tuple[int, dict[str, np.ndarray]] | None:
+        """A consistent copy of every field as ``(N, N)`` arrays, with its generation, or None if an update
+        was in progress (call again). ``out`` (arrays from an earlier call) is filled in place: no new
+        memory, no page faults (at 400 nodes the copy is ~9 MB)."""
+        g = int(self._seq[0])
+        if g & 1:
+            return None
+        if out is None:
+            out = {k: v.copy() for k, v in self._a.items()}
+        else:
+            for k, v in self._a.items():
+                np.copyto(out[k], v)
+        if int(self._seq[0]) != g:
+            return None
+        return g, out
+
     def read(self) -> tuple[int, dict[str, list[list[Any]]]] | None:
         """A consistent copy as nested Python lists (fast per-frame indexing), with its generation, or
         None if an update was in progress (call again)."""

@@ -162,6 +162,7 @@ class Medium:
         if len(doms) != n:
             raise ValueError("domains must have one entry per node")
         self._dom = doms
+        self._dom_arr = np.asarray(doms) if cfg.domains is not None and len(set(doms)) > 1 else None
         #: per node: waiting frames [arrival s, dst (-1 broadcast), frame, estimated airtime µs, collisions,
         #: attempts so far, 802.11 sequence number (-1 until first sent)]
         self._queues: list[deque[list[Any]]] = [deque() for _ in range(n)]
@@ -186,15 +187,13 @@ class Medium:
         self.capture: AirCapture | None = None
         self._txseq = [0] * n  #: next 802.11 sequence number per transmitter
         self._gen = -1
-        self._per: list[list[float]] = []
-        self._rate: list[list[float]] = []
-        self._delay: list[list[float]] = []
-        self._reach: list[list[bool]] = []
-        self._rssi: list[list[float]] = []
-        self._cca: list[list[bool]] = []
-        self._wired: list[list[bool]] = []
-        self._hear: list[list[int]] = []
-        self._hear_idx: list[np.ndarray] = []
+        self._t: dict[str, np.ndarray] = {}  #: the link table's (N, N) arrays, [src, dst]
+        self._spare: dict[str, np.ndarray] | None = None  #: the other buffer of the double-buffered copy
+        #: per (src * N + dst), filled on first use per generation: (per, rate, reachable, delay, wired, rssi)
+        self._pair: dict[int, tuple[float, float, bool, float, bool, float]] = {}
+        self._rows: dict[int, tuple[list[float], list[float], list[float]]] = {}  #: src -> per, delay, rssi
+        self._hear_idx: list[np.ndarray] = []  #: per node: the nodes that sense it (same channel)
+        self._hear_l: list[list[int] | None] = []  #: the same as lists, made on first use
         self._bc_rate: list[float] = []
         t = self.timing
         self._access_us = t.difs_us + (t.cw_min * t.slot_us / 2 if t.backoff != "none" else 0.0)
@@ -215,27 +214,60 @@ class Medium:
         """Re-read the link table if its generation changed; True if it did."""
         if self.links.generation == self._gen:
             return False
-        got = self.links.read()
+        got = self.links.read_arrays(self._spare)  # double-buffered: a torn copy never reaches self._t
         if got is None:
             return False
         gen, t = got
-        self._per, self._rate = t["per"], t["rate_mbit_s"]
-        self._delay, self._reach = t["delay_s"], t["reachable"]
-        self._cca = cca = t["cca"]
-        self._rssi = t["rssi_dbm"]
-        self._wired = t["wired"]
-        n, dom = self.n, self._dom
-        self._hear = [[j for j in range(n) if j != i and cca[i][j] and dom[j] == dom[i]] for i in range(n)]
-        self._hear_idx = [np.array(h, dtype=np.intp) for h in self._hear]
+        self._spare = self._t or None
+        # Vectorised: at 400 nodes, turning the (N, N) tables into Python lists every tick (20 Hz) took
+        # most of the medium's time and stalled its frames for tens of ms; pairs are now looked up on use.
+        self._t = t
+        self._pair = {}
+        self._rows = {}
+        n = self.n
+        hear = t["cca"].copy()
+        np.fill_diagonal(hear, False)
+        if self._dom_arr is not None:
+            hear &= self._dom_arr[:, None] == self._dom_arr[None, :]
+        cols = np.nonzero(hear)[1]
+        ends = np.cumsum(hear.sum(axis=1)).tolist()
+        self._hear_idx = [cols[b:e] for b, e in zip([0, *ends[:-1]], ends, strict=True)]
+        self._hear_l = [None] * n
         fixed = self.config.broadcast_rate_mbit_s
-        self._bc_rate = [
-            fixed
-            if fixed is not None
-            else min((self._rate[i][j] for j in self._hear[i]), default=self.timing.lowest_rate_mbit_s)
-            for i in range(n)
-        ]
+        if fixed is not None:
+            self._bc_rate = [float(fixed)] * n
+        else:
+            low = np.where(hear, t["rate_mbit_s"], np.inf).min(axis=1, initial=np.inf)
+            self._bc_rate = np.where(np.isfinite(low), low, self.timing.lowest_rate_mbit_s).tolist()
         self._gen = gen
         return True
+
+    def _link(self, s: int, d: int) -> tuple[float, float, bool, float, bool, float]:
+        """``(per, rate, reachable, delay_s, wired, rssi_dbm)`` of ``s → d`` in the current table."""
+        k = s * self.n + d
+        v = self._pair.get(k)
+        if v is None:
+            t = self._t
+            v = self._pair[k] = (
+                t["per"].item(s, d), t["rate_mbit_s"].item(s, d), t["reachable"].item(s, d),
+                t["delay_s"].item(s, d), t["wired"].item(s, d), t["rssi_dbm"].item(s, d),
+            )  # fmt: skip
+        return v
+
+    def _hear(self, s: int) -> list[int]:
+        """The nodes that sense ``s`` (``cca[s, j]``, same channel), as a list."""
+        h = self._hear_l[s]
+        if h is None:
+            h = self._hear_l[s] = self._hear_idx[s].tolist()
+        return h
+
+    def _row(self, s: int) -> tuple[list[float], list[float], list[float]]:
+        """``s``'s rows of ``per``, ``delay_s`` and ``rssi_dbm`` as lists (broadcasts)."""
+        r = self._rows.get(s)
+        if r is None:
+            t = self._t
+            r = self._rows[s] = (t["per"][s].tolist(), t["delay_s"][s].tolist(), t["rssi_dbm"][s].tolist())
+        return r
 
     # -- core ---------------------------------------------------------------------------------------------
     def _count(self, s: int, d: int) -> list[int]:
@@ -247,7 +279,7 @@ class Medium:
     def _rate_of(self, src: int, dst: int) -> float:
         if dst < 0:
             return self._bc_rate[src]
-        r = self._rate[src][dst]
+        r = self._link(src, dst)[1]
         return r if r > 0 else self.timing.ack_rate_mbit_s
 
     def on_frame(self, src: int, frame: bytes, now: float) -> None:
@@ -276,7 +308,7 @@ class Medium:
             or self._backlog_us[src] + (self._air_end[src] - now) * 1e6 * on_air + est
             > self.config.queue_airtime_us
         ):
-            for j in self._hear[src] if dst < 0 else (dst,):
+            for j in self._hear(src) if dst < 0 else (dst,):
                 c = self._count(src, j)
                 c[_TX] += 1
                 c[_DROPQ] += 1
@@ -321,7 +353,7 @@ class Medium:
             self._backlog_us[s] -= head[3]
             if not q:
                 self._backlog_us[s] = 0.0  # no float residue
-            if head[1] >= 0 and self._wired[s][head[1]]:  # backhaul cable: no airtime, no carrier sense
+            if head[1] >= 0 and self._link(s, head[1])[4]:  # backhaul cable: no airtime, no carrier sense
                 self._send_wired(s, head, max(t, head[0]))
                 if q:
                     self._schedule(s, t, turn)
@@ -341,9 +373,10 @@ class Medium:
         dst, frame = item[1], item[2]
         c = self._count(src, dst)
         c[_ATT] += 1
-        ser = 8 * len(frame) / (self._rate[src][dst] * 1e6)
+        _per, rate, _reach, delay, _wired, _rssi = self._link(src, dst)
+        ser = 8 * len(frame) / (rate * 1e6)
         self._seq += 1
-        t = start + ser + self._delay[src][dst]
+        t = start + ser + delay
         heapq.heappush(self._heap, (t, self._seq, dst, frame, [True, src, item, None]))
 
     def _transmit(self, src: int, item: list[Any], start: float) -> float:
@@ -361,10 +394,8 @@ class Medium:
             air_us = self.timing.broadcast_us(nbytes, rate, self.uniform)
             end = start + air_us * 1e-6
             t_data = end - self.timing.duration_us(nbytes, rate) * 1e-6  # broadcast: backoff, DIFS, DATA
-            per_row = self._per[src]
-            delay_row = self._delay[src]
-            rssi_row = self._rssi[src]
-            for j in self._hear[src]:
+            per_row, delay_row, rssi_row = self._row(src)
+            for j in self._hear(src):
                 c = self._count(src, j)
                 c[_TX] += 1
                 c[_ATT] += 1
@@ -379,20 +410,17 @@ class Medium:
                     if cap is not None:
                         cap.copy(t_data, src, j, frame, rate, rssi_row[j], 1, item[6], "per")
         else:
-            rate = self._rate[src][dst]
-            reach = self._reach[src][dst]
+            per, rate, reach, delay, _wired, rssi = self._link(src, dst)
             if rate <= 0:
                 rate, reach = self.timing.ack_rate_mbit_s, False
             starts: list[float] | None = None if cap is None else []
-            ok, attempts, air_us = self.timing.unicast(
-                nbytes, rate, self._per[src][dst], reach, self.uniform, starts
-            )
+            ok, attempts, air_us = self.timing.unicast(nbytes, rate, per, reach, self.uniform, starts)
             end = start + air_us * 1e-6
             c = self._count(src, dst)
             c[_ATT] += attempts
             info = None
             if cap is not None and starts is not None:
-                rssi, first = self._rssi[src][dst], item[5]
+                first = item[5]
                 why = "per" if reach else "unreachable"
                 for k in range(attempts - ok):  # the failed attempts are final now
                     cap.copy(
@@ -404,7 +432,7 @@ class Medium:
             if ok:
                 cell = cells[dst] = [True, src, item, info]
                 self._seq += 1
-                heapq.heappush(self._heap, (end + self._delay[src][dst], self._seq, dst, frame, cell))
+                heapq.heappush(self._heap, (end + delay, self._seq, dst, frame, cell))
             else:
                 c[_LOST] += 1
         self._overlaps(src, start, end, cells)
@@ -418,18 +446,18 @@ class Medium:
         live = [x for x in self._inflight if x[1] > start]
         self._inflight = live
         if live:
-            rssi, cca, dom = self._rssi, self._cca, self._dom
+            rssi, cca, dom = self._t["rssi_dbm"].item, self._t["cca"].item, self._dom
             cap, noise = self.config.capture_db, self._noise_mw
             for _st, _en, k, kcells in live:
                 if k == s or dom[k] != dom[s]:
                     continue
                 for r, cell in kcells.items():  # k's copies hit by s (if r senses s at all)
-                    if cell[0] and (r == s or (cca[s][r] and _sinr_db(rssi[k][r], rssi[s][r], noise) < cap)):
+                    if cell[0] and (r == s or (cca(s, r) and _sinr_db(rssi(k, r), rssi(s, r), noise) < cap)):
                         cell[0] = False
                         self.collisions += 1
                         self._count(k, r)[_COLL] += 1
                 for r, cell in cells.items():  # s's copies hit by k
-                    if cell[0] and (r == k or (cca[k][r] and _sinr_db(rssi[s][r], rssi[k][r], noise) < cap)):
+                    if cell[0] and (r == k or (cca(k, r) and _sinr_db(rssi(s, r), rssi(k, r), noise) < cap)):
                         cell[0] = False
                         self.collisions += 1
                         self._count(s, r)[_COLL] += 1
