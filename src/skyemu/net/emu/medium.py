@@ -25,8 +25,10 @@ Queues and channel access (airtime fairness, as Linux mac80211's airtime schedul
   rate, then every node ``j`` with ``cca[s, j]`` gets a copy unless its own PER draw fails (no retries);
 * unicast to a MAC that is no node: counted (``unknown_dst``) and dropped at once.
 
-Transmissions start at ``max(channel free, frame arrival)`` in monotonic time, so the schedule does not
-drift when the loop wakes up late. Deliveries wait in a heap keyed by (time, sequence); frames due within
+Transmissions start at ``max(channel free, frame arrival)`` in monotonic time (a frame's arrival is the
+moment it was read from its TAP, not the loop's wake-up: a frame written while the loop was reading others
+must not start its airtime before it existed), so the schedule does not drift when the loop wakes up
+late. Deliveries wait in a heap keyed by (time, sequence); frames due within
 ``early_delivery_us`` are written at once. Randomness: one ``numpy.random.Generator`` seeded from
 ``MediumConfig.seed`` (uniforms drawn in blocks). The link table is re-read whenever its generation changes.
 """
@@ -50,9 +52,9 @@ from typing import Any
 import numpy as np
 
 from skyemu.net.emu._libc import TimerFd, set_parent_death_signal
+from skyemu.net.emu.capture import AirCapture, CaptureSpec
 from skyemu.net.emu.links import LinkCounters, LinkTable
 from skyemu.net.emu.mac import MacTiming
-from skyemu.net.emu.pcap import PcapWriter
 from skyemu.net.emu.procs import ProcIdentity
 from skyemu.net.emu.tap import MAX_FRAME as _MAX_FRAME
 
@@ -77,7 +79,11 @@ class MediumConfig:
         broadcast_rate_mbit_s: rate for broadcast airtime (default: the lowest ``rate_mbit_s`` from the
             sender to a node that hears it).
         seed: RNG seed.
-        pcap_path: write every delivered frame (one record per receiver) to this pcap file.
+        pcap_path: write every delivered copy (one record per receiver) to this pcap file (radiotap +
+            802.11, :mod:`skyemu.net.emu.capture`), with default radio fields (use ``capture`` for the
+            nodes' noise floors, base stations and every attempt).
+        capture: the full capture settings (:class:`~skyemu.net.emu.capture.CaptureSpec`); overrides
+            ``pcap_path``.
         early_delivery_us: frames due this soon are written immediately.
         batch: frames read from one TAP per wake-up before serving the others.
         counters_flush_s: how often counters are published to :class:`LinkCounters`.
@@ -95,6 +101,7 @@ class MediumConfig:
     broadcast_rate_mbit_s: float | None = None
     seed: int = 0
     pcap_path: str | None = None
+    capture: CaptureSpec | None = None
     early_delivery_us: float = 20.0
     batch: int = 64
     counters_flush_s: float = 0.1
@@ -105,6 +112,16 @@ class MediumConfig:
     def __post_init__(self) -> None:
         if self.queue_limit < 1 or not self.queue_airtime_us > 0 or not self.quantum_us > 0:
             raise ValueError("queue_limit must be >= 1, queue_airtime_us and quantum_us > 0")
+
+    def capture_spec(self) -> CaptureSpec | None:
+        """``capture``, or one made from ``pcap_path`` and the timing (None: no capture)."""
+        if self.capture is not None:
+            return self.capture
+        if self.pcap_path is None:
+            return None
+        t = self.timing
+        freq = t.freq_hz or (5.18e9 if t.mode == "a" else 2.412e9)
+        return CaptureSpec(self.pcap_path, freq_mhz=round(freq / 1e6), mode=t.mode)
 
 
 def _sinr_db(signal_dbm: float, interference_dbm: float, noise_mw: float) -> float:
@@ -145,7 +162,9 @@ class Medium:
         if len(doms) != n:
             raise ValueError("domains must have one entry per node")
         self._dom = doms
-        #: per node: waiting frames [arrival s, dst (-1 broadcast), frame, estimated airtime µs, collisions]
+        self._dom_arr = np.asarray(doms) if cfg.domains is not None and len(set(doms)) > 1 else None
+        #: per node: waiting frames [arrival s, dst (-1 broadcast), frame, estimated airtime µs, collisions,
+        #: attempts so far, 802.11 sequence number (-1 until first sent)]
         self._queues: list[deque[list[Any]]] = [deque() for _ in range(n)]
         self._backlog_us = [0.0] * n  #: estimated airtime of the waiting frames
         self._air_end = [0.0] * n  #: end of the node's own frame on the air (s)
@@ -155,7 +174,7 @@ class Medium:
         self._in_sched = [False] * n
         self._turn = 0
         self._inflight: list[tuple[float, float, int, dict[int, list[Any]]]] = []  #: (start, end, src, cells)
-        #: deliveries (t, seq, dst, frame, cell = [received, src, queue item or None])
+        #: deliveries (t, seq, dst, frame, cell = [received, src, queue item or None, capture info or None])
         self._heap: list[tuple[float, int, int, bytes, list[Any]]] = []
         self._seq = 0
         self._rng = np.random.default_rng(cfg.seed)
@@ -164,16 +183,17 @@ class Medium:
         self._cnt: dict[tuple[int, int], list[int]] = {}
         self._unknown = [0] * n
         self.collisions = 0  #: frame copies lost to an overlapping (hidden) transmission
+        #: receives every copy's outcome (:class:`~skyemu.net.emu.capture.AirCapture`; set by :meth:`run`)
+        self.capture: AirCapture | None = None
+        self._txseq = [0] * n  #: next 802.11 sequence number per transmitter
         self._gen = -1
-        self._per: list[list[float]] = []
-        self._rate: list[list[float]] = []
-        self._delay: list[list[float]] = []
-        self._reach: list[list[bool]] = []
-        self._rssi: list[list[float]] = []
-        self._cca: list[list[bool]] = []
-        self._wired: list[list[bool]] = []
-        self._hear: list[list[int]] = []
-        self._hear_idx: list[np.ndarray] = []
+        self._t: dict[str, np.ndarray] = {}  #: the link table's (N, N) arrays, [src, dst]
+        self._spare: dict[str, np.ndarray] | None = None  #: the other buffer of the double-buffered copy
+        #: per (src * N + dst), filled on first use per generation: (per, rate, reachable, delay, wired, rssi)
+        self._pair: dict[int, tuple[float, float, bool, float, bool, float]] = {}
+        self._rows: dict[int, tuple[list[float], list[float], list[float]]] = {}  #: src -> per, delay, rssi
+        self._hear_idx: list[np.ndarray] = []  #: per node: the nodes that sense it (same channel)
+        self._hear_l: list[list[int] | None] = []  #: the same as lists, made on first use
         self._bc_rate: list[float] = []
         t = self.timing
         self._access_us = t.difs_us + (t.cw_min * t.slot_us / 2 if t.backoff != "none" else 0.0)
@@ -194,27 +214,60 @@ class Medium:
         """Re-read the link table if its generation changed; True if it did."""
         if self.links.generation == self._gen:
             return False
-        got = self.links.read()
+        got = self.links.read_arrays(self._spare)  # double-buffered: a torn copy never reaches self._t
         if got is None:
             return False
         gen, t = got
-        self._per, self._rate = t["per"], t["rate_mbit_s"]
-        self._delay, self._reach = t["delay_s"], t["reachable"]
-        self._cca = cca = t["cca"]
-        self._rssi = t["rssi_dbm"]
-        self._wired = t["wired"]
-        n, dom = self.n, self._dom
-        self._hear = [[j for j in range(n) if j != i and cca[i][j] and dom[j] == dom[i]] for i in range(n)]
-        self._hear_idx = [np.array(h, dtype=np.intp) for h in self._hear]
+        self._spare = self._t or None
+        # Vectorised: at 400 nodes, turning the (N, N) tables into Python lists every tick (20 Hz) took
+        # most of the medium's time and stalled its frames for tens of ms; pairs are now looked up on use.
+        self._t = t
+        self._pair = {}
+        self._rows = {}
+        n = self.n
+        hear = t["cca"].copy()
+        np.fill_diagonal(hear, False)
+        if self._dom_arr is not None:
+            hear &= self._dom_arr[:, None] == self._dom_arr[None, :]
+        cols = np.nonzero(hear)[1]
+        ends = np.cumsum(hear.sum(axis=1)).tolist()
+        self._hear_idx = [cols[b:e] for b, e in zip([0, *ends[:-1]], ends, strict=True)]
+        self._hear_l = [None] * n
         fixed = self.config.broadcast_rate_mbit_s
-        self._bc_rate = [
-            fixed
-            if fixed is not None
-            else min((self._rate[i][j] for j in self._hear[i]), default=self.timing.lowest_rate_mbit_s)
-            for i in range(n)
-        ]
+        if fixed is not None:
+            self._bc_rate = [float(fixed)] * n
+        else:
+            low = np.where(hear, t["rate_mbit_s"], np.inf).min(axis=1, initial=np.inf)
+            self._bc_rate = np.where(np.isfinite(low), low, self.timing.lowest_rate_mbit_s).tolist()
         self._gen = gen
         return True
+
+    def _link(self, s: int, d: int) -> tuple[float, float, bool, float, bool, float]:
+        """``(per, rate, reachable, delay_s, wired, rssi_dbm)`` of ``s → d`` in the current table."""
+        k = s * self.n + d
+        v = self._pair.get(k)
+        if v is None:
+            t = self._t
+            v = self._pair[k] = (
+                t["per"].item(s, d), t["rate_mbit_s"].item(s, d), t["reachable"].item(s, d),
+                t["delay_s"].item(s, d), t["wired"].item(s, d), t["rssi_dbm"].item(s, d),
+            )  # fmt: skip
+        return v
+
+    def _hear(self, s: int) -> list[int]:
+        """The nodes that sense ``s`` (``cca[s, j]``, same channel), as a list."""
+        h = self._hear_l[s]
+        if h is None:
+            h = self._hear_l[s] = self._hear_idx[s].tolist()
+        return h
+
+    def _row(self, s: int) -> tuple[list[float], list[float], list[float]]:
+        """``s``'s rows of ``per``, ``delay_s`` and ``rssi_dbm`` as lists (broadcasts)."""
+        r = self._rows.get(s)
+        if r is None:
+            t = self._t
+            r = self._rows[s] = (t["per"][s].tolist(), t["delay_s"][s].tolist(), t["rssi_dbm"][s].tolist())
+        return r
 
     # -- core ---------------------------------------------------------------------------------------------
     def _count(self, s: int, d: int) -> list[int]:
@@ -226,7 +279,7 @@ class Medium:
     def _rate_of(self, src: int, dst: int) -> float:
         if dst < 0:
             return self._bc_rate[src]
-        r = self._rate[src][dst]
+        r = self._link(src, dst)[1]
         return r if r > 0 else self.timing.ack_rate_mbit_s
 
     def on_frame(self, src: int, frame: bytes, now: float) -> None:
@@ -255,14 +308,14 @@ class Medium:
             or self._backlog_us[src] + (self._air_end[src] - now) * 1e6 * on_air + est
             > self.config.queue_airtime_us
         ):
-            for j in self._hear[src] if dst < 0 else (dst,):
+            for j in self._hear(src) if dst < 0 else (dst,):
                 c = self._count(src, j)
                 c[_TX] += 1
                 c[_DROPQ] += 1
             return
         if dst >= 0:
             self._count(src, dst)[_TX] += 1
-        q.append([now, dst, frame, est, 0])
+        q.append([now, dst, frame, est, 0, 0, -1])
         self._backlog_us[src] += est
         if not self._in_sched[src]:
             self._turn += 1
@@ -300,7 +353,7 @@ class Medium:
             self._backlog_us[s] -= head[3]
             if not q:
                 self._backlog_us[s] = 0.0  # no float residue
-            if head[1] >= 0 and self._wired[s][head[1]]:  # backhaul cable: no airtime, no carrier sense
+            if head[1] >= 0 and self._link(s, head[1])[4]:  # backhaul cable: no airtime, no carrier sense
                 self._send_wired(s, head, max(t, head[0]))
                 if q:
                     self._schedule(s, t, turn)
@@ -317,49 +370,69 @@ class Medium:
 
     def _send_wired(self, src: int, item: list[Any], start: float) -> None:
         """Deliver a frame over a wired link after its serialisation time and the link delay."""
-        _, dst, frame, _, _ = item
+        dst, frame = item[1], item[2]
         c = self._count(src, dst)
         c[_ATT] += 1
-        ser = 8 * len(frame) / (self._rate[src][dst] * 1e6)
+        _per, rate, _reach, delay, _wired, _rssi = self._link(src, dst)
+        ser = 8 * len(frame) / (rate * 1e6)
         self._seq += 1
-        t = start + ser + self._delay[src][dst]
-        heapq.heappush(self._heap, (t, self._seq, dst, frame, [True, src, item]))
+        t = start + ser + delay
+        heapq.heappush(self._heap, (t, self._seq, dst, frame, [True, src, item, None]))
 
     def _transmit(self, src: int, item: list[Any], start: float) -> float:
         """Put one frame on the air at ``start``: draw its outcome, check overlapping transmissions,
         schedule deliveries; returns its airtime (µs)."""
-        _, dst, frame, _, _ = item
+        dst, frame = item[1], item[2]
         nbytes = len(frame)
         cells: dict[int, list[Any]] = {}
+        cap = self.capture
+        if cap is not None and item[6] < 0:
+            item[6] = self._txseq[src]
+            self._txseq[src] += 1
         if dst < 0:
-            air_us = self.timing.broadcast_us(nbytes, self._bc_rate[src], self.uniform)
+            rate = self._bc_rate[src]
+            air_us = self.timing.broadcast_us(nbytes, rate, self.uniform)
             end = start + air_us * 1e-6
-            per_row = self._per[src]
-            delay_row = self._delay[src]
-            for j in self._hear[src]:
+            t_data = end - self.timing.duration_us(nbytes, rate) * 1e-6  # broadcast: backoff, DIFS, DATA
+            per_row, delay_row, rssi_row = self._row(src)
+            for j in self._hear(src):
                 c = self._count(src, j)
                 c[_TX] += 1
                 c[_ATT] += 1
                 p = per_row[j]
+                info = None if cap is None else (t_data, rate, rssi_row[j], 1, item[6])
                 if p <= 0.0 or (p < 1.0 and self.uniform() >= p):
-                    cell = cells[j] = [True, src, None]
+                    cell = cells[j] = [True, src, None, info]
                     self._seq += 1
                     heapq.heappush(self._heap, (end + delay_row[j], self._seq, j, frame, cell))
                 else:
                     c[_LOST] += 1
+                    if cap is not None:
+                        cap.copy(t_data, src, j, frame, rate, rssi_row[j], 1, item[6], "per")
         else:
-            rate = self._rate[src][dst]
-            reach = self._reach[src][dst]
+            per, rate, reach, delay, _wired, rssi = self._link(src, dst)
             if rate <= 0:
                 rate, reach = self.timing.ack_rate_mbit_s, False
-            ok, attempts, air_us = self.timing.unicast(nbytes, rate, self._per[src][dst], reach, self.uniform)
+            starts: list[float] | None = None if cap is None else []
+            ok, attempts, air_us = self.timing.unicast(nbytes, rate, per, reach, self.uniform, starts)
             end = start + air_us * 1e-6
             c = self._count(src, dst)
             c[_ATT] += attempts
+            info = None
+            if cap is not None and starts is not None:
+                first = item[5]
+                why = "per" if reach else "unreachable"
+                for k in range(attempts - ok):  # the failed attempts are final now
+                    cap.copy(
+                        start + starts[k] * 1e-6, src, dst, frame, rate, rssi, first + k + 1, item[6], why
+                    )
+                if ok:  # the successful one is decided on arrival (a hidden transmission may still hit it)
+                    info = (start + starts[attempts - 1] * 1e-6, rate, rssi, first + attempts, item[6])
+            item[5] += attempts
             if ok:
-                cell = cells[dst] = [True, src, item]
+                cell = cells[dst] = [True, src, item, info]
                 self._seq += 1
-                heapq.heappush(self._heap, (end + self._delay[src][dst], self._seq, dst, frame, cell))
+                heapq.heappush(self._heap, (end + delay, self._seq, dst, frame, cell))
             else:
                 c[_LOST] += 1
         self._overlaps(src, start, end, cells)
@@ -373,18 +446,18 @@ class Medium:
         live = [x for x in self._inflight if x[1] > start]
         self._inflight = live
         if live:
-            rssi, cca, dom = self._rssi, self._cca, self._dom
+            rssi, cca, dom = self._t["rssi_dbm"].item, self._t["cca"].item, self._dom
             cap, noise = self.config.capture_db, self._noise_mw
             for _st, _en, k, kcells in live:
                 if k == s or dom[k] != dom[s]:
                     continue
                 for r, cell in kcells.items():  # k's copies hit by s (if r senses s at all)
-                    if cell[0] and (r == s or (cca[s][r] and _sinr_db(rssi[k][r], rssi[s][r], noise) < cap)):
+                    if cell[0] and (r == s or (cca(s, r) and _sinr_db(rssi(k, r), rssi(s, r), noise) < cap)):
                         cell[0] = False
                         self.collisions += 1
                         self._count(k, r)[_COLL] += 1
                 for r, cell in cells.items():  # s's copies hit by k
-                    if cell[0] and (r == k or (cca[k][r] and _sinr_db(rssi[s][r], rssi[k][r], noise) < cap)):
+                    if cell[0] and (r == k or (cca(k, r) and _sinr_db(rssi(s, r), rssi(k, r), noise) < cap)):
                         cell[0] = False
                         self.collisions += 1
                         self._count(s, r)[_COLL] += 1
@@ -394,7 +467,12 @@ class Medium:
     def _arrived(self, dst: int, frame: bytes, cell: list[Any], now: float) -> bool:
         """Book a due delivery: True if it is received; a collided unicast frame goes back to the head of
         its sender's queue for another try (``retry_limit`` attempts in all), else counts as lost."""
-        ok, src, item = cell
+        ok, src, item, info = cell
+        if info is not None and self.capture is not None:
+            t_data, rate, rssi, attempt, seq = info
+            self.capture.copy(
+                t_data, src, dst, frame, rate, rssi, attempt, seq, "delivered" if ok else "collision"
+            )
         c = self._count(src, dst)
         if ok:
             c[_RX] += 1
@@ -461,8 +539,8 @@ class Medium:
             ep.register(fd, select.EPOLLIN)
         ep.register(timer.fd, select.EPOLLIN)
         ep.register(stop_fd, select.EPOLLIN)
-        pcap = PcapWriter(cfg.pcap_path) if cfg.pcap_path else None
-        wall_offset = time.time() - time.monotonic()
+        spec = cfg.capture_spec()
+        pcap = self.capture = AirCapture(spec, self.n) if spec is not None else None
         read, write, mono = os.read, os.write, time.monotonic
         heap, on_frame, timer_fd = self._heap, self.on_frame, timer.fd
         service, next_wake, arrived = self.service, self.next_wake, self._arrived
@@ -494,7 +572,7 @@ class Medium:
                             with contextlib.suppress(KeyError, ValueError):
                                 ep.unregister(fd)
                             break
-                        on_frame(src, frame, now)
+                        on_frame(src, frame, mono())  # stamped when read: never before it existed
                 now = mono()
                 service(now + tol)
                 while heap and heap[0][0] <= now + tol:
@@ -502,8 +580,6 @@ class Medium:
                     if arrived(d, f, cell, t):
                         with contextlib.suppress(OSError):
                             write(fds[d], f)
-                        if pcap is not None:
-                            pcap.write(t + wall_offset, f)
                     elif self._sched and self._sched[0][0] <= now + tol:
                         service(now + tol)  # a collided frame's retry
                 wake = next_wake()
@@ -513,7 +589,7 @@ class Medium:
                 if now >= next_flush:
                     self.flush_counters()
                     if pcap is not None:
-                        pcap.flush()
+                        pcap.flush(now)
                     next_flush = now + flush_every
         finally:
             self.flush_counters()
