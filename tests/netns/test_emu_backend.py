@@ -283,7 +283,7 @@ def test_drone_flying_out_of_coverage_stops_receiving_and_comes_back(backends):
         st.target[0, 0:3] = (x, 0.0, 5.0)
         dist.append((t, float(np.linalg.norm(st.pos_w[0] - np.array([10.0, 0.0, 2.0])))))
 
-    sim.add_stage("test_mission", mission, 10.0, after="emu_poll")
+    sim.add_stage("test_mission", mission, 10.0, after="network")
 
     while sim.t < 24.0:
         sim.step(25)

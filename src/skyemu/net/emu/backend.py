@@ -10,8 +10,9 @@ Integration (one place, in the network extension, when the mode is ``emu``)::
     emu.poll()                                  # every physics step: receive datagrams, run timers
     emu.close()                                 # in Extension.close(): removes everything (idempotent)
 
-(or ``emu.install_stages()`` adds those two stages itself). ``push(per, rate_mbit_s, reachable, cca)``
-takes an explicit ``(K, K)`` table instead of positions; ``push_state()`` republishes the link state.
+(or ``emu.install_stages()`` fills the run's ``network`` tick slot with both).
+``push(per, rate_mbit_s, reachable, cca)`` takes an explicit ``(K, K)`` table instead of positions;
+``push_state()`` republishes the link state.
 ``link_state=`` is the run's shared :class:`~skyemu.net.linkstate.LinkState` (radios, building grid, links,
 association: the same one the simulated network uses, computed once per network tick by the network
 extension); without it the backend makes and updates its own from the scenario. ``gateway=`` gives the
@@ -390,14 +391,20 @@ class EmuBackend:
         """Receive datagrams and run due timers (call every physics step)."""
         return 0 if self.transport is None else self.transport.poll()
 
-    def install_stages(self, after: str = "battery") -> None:
-        """Add ``emu_links`` (at ``network.tickRate``) and ``emu_poll`` (every step) stages to the run."""
+    def install_stages(self) -> None:
+        """Fill the run's ``network`` tick slot (a run without the network extension, e.g. a test driving
+        the backend alone): the link table at ``network.tickRate``, :meth:`poll` every physics step."""
         sim = self.sim
-        sim.add_stage("emu_links", lambda: self.update_links(sim.state.all_pos_w()), self.cfg.tickRate, after)
-        sim.add_stage("emu_poll", self._poll_stage, None, "emu_links")
+        every = sim.every(self.cfg.tickRate)
+        steps = [0]
 
-    def _poll_stage(self) -> None:
-        self.poll()
+        def network() -> None:
+            if steps[0] % every == 0:
+                self.update_links(sim.state.all_pos_w())
+            steps[0] += 1
+            self.poll()
+
+        sim.fill("network", network)
 
     def start_app(
         self, node: str | int, cmd: list[str], label: str | None = None, user: str | int | None = None
