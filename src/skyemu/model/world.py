@@ -24,6 +24,7 @@ import mujoco
 import numpy as np
 
 from skyemu.model.airframe import Airframe, BatteryParams, airframe, battery_params
+from skyemu.model.cache import cached_compile
 from skyemu.scenario.city import Street, generate_city
 from skyemu.scenario.fleet import VehicleSpec, fleet
 from skyemu.scenario.schema import (
@@ -173,14 +174,29 @@ class WorldModel:
 
 
 def compile_world(scn: Scenario) -> WorldModel:
-    """Build the MuJoCo model of a resolved scenario and the constant per-vehicle parameters."""
+    """Build the MuJoCo model of a resolved scenario and the constant per-vehicle parameters.
+
+    Large worlds (≥ :data:`skyemu.model.cache.MIN_BODIES` bodies) come from the compiled-world cache when the
+    same scenario was compiled before by the same code (:mod:`skyemu.model.cache`)."""
     assert scn.world is not None and scn.spawn is not None, "resolve the scenario first (skyemu.load)"
+    vehicles = fleet(scn)
+    n_drones = sum(v.kind == "drone" for v in vehicles)
+    n_bodies = len(vehicles) + _package_pool(scn, n_drones)
+    return cached_compile(scn, n_bodies, lambda: _compile(scn))
+
+
+def _compile(scn: Scenario) -> WorldModel:
+    """:func:`compile_world` without the cache."""
     w = scn.world
     ph = scn.physics
     spec = mujoco.MjSpec()
     spec.modelname = scn.name
     spec.option.timestep = ph.timestep
     spec.option.gravity = [0.0, 0.0, -ph.gravity]
+    # Island sleeping (MuJoCo ≥ 3.4): static geoms' poses are computed once instead of every step, and
+    # resting bodies (parked drones, packages) leave the pipeline and their contacts vanish until something
+    # wakes them (a non-zero wrench, a qpos write, an awake contact, an active weld). See docs/performance.md.
+    spec.option.enableflags |= int(mujoco.mjtEnableBit.mjENBL_SLEEP)
     spec.stat.extent = max(w.size)
     kinds: list[int] = []
     owners: list[int] = []
