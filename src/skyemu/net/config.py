@@ -164,13 +164,16 @@ class Association(_Strict):
 class Mac(_Strict):
     """MAC and forwarding: ``retryLimit`` attempts per unicast frame (802.11 short retry limit 7),
     ``backoff`` random (drawn) or mean, ``backhaulLatency`` (s) of the wired link between base stations,
-    ``headerBytes`` added to every payload (IP + UDP + 802.11 header / FCS / LLC)."""
+    ``headerBytes`` added to every payload (IP + UDP + 802.11 header / FCS / LLC), ``queueLimit`` frames per
+    transmitter, ``captureThreshold`` (dB): the SINR a receiver needs to decode a frame overlapped by a
+    transmission it senses (:mod:`skyemu.net.access`)."""
 
     retryLimit: Annotated[int, Field(ge=1, le=32)] = 7
     backoff: Literal["random", "mean"] = "random"
     backhaulLatency: Annotated[float, Field(ge=0, le=10)] = 0.001
     headerBytes: Annotated[int, Field(ge=0, le=256)] = 64
     queueLimit: Annotated[int, Field(ge=1, le=10**6)] = 1000  # frames waiting per transmitter before drops
+    captureThreshold: Annotated[float, Field(ge=-20, le=60)] = 10.0  # dB SINR to survive an overlap
 
 
 class Missions(_Strict):

@@ -294,6 +294,28 @@ class LinkState:
     def _positions(self) -> np.ndarray:
         return np.concatenate([self.veh_pos, self.station_pos], axis=0)
 
+    def rssi_from(self, tx: np.ndarray) -> np.ndarray:
+        """RSSI (K, T) dBm ``[rx, tx]`` at every node (vehicles, then stations) from the transmitters ``tx``
+        (T,) at the last tick: the same numbers as the matching columns of :meth:`all_pairs` (vehicle ↔
+        station from this tick's link table, the rest the median channel), computed for those columns only;
+        a node does not receive itself (-inf)."""
+        tx = np.asarray(tx, dtype=np.int64).reshape(-1)
+        n = self.n_vehicles
+        pos = self._positions()
+        lt = compute_links(
+            pos, pos[tx], self.radio_all, _sub(self.radio_all, tx), self.cfg_pair,
+            self.grid if self.p.compat is None else None,
+        )  # fmt: skip
+        rssi = np.array(lt.rssi_dbm, dtype=np.float64)
+        if n and self.n_stations and self.ticks:
+            veh = tx < n
+            if veh.any():  # vehicle -> stations: this tick's uplink table
+                rssi[n:, np.flatnonzero(veh)] = self.up_rssi[:, tx[veh]]
+            if (~veh).any():  # station -> vehicles: this tick's downlink table
+                rssi[:n, np.flatnonzero(~veh)] = self.down_rssi[:, tx[~veh] - n]
+        rssi[tx, np.arange(tx.size)] = -np.inf
+        return rssi
+
     def all_pairs(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(rssi_dbm, snr_db, distance_m), each (K, K) ``[rx, tx]`` over every node (vehicles, then stations)
         at the last tick: vehicle ↔ station entries are this tick's link table (the same numbers the

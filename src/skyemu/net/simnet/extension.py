@@ -96,6 +96,7 @@ class NetworkExtension(Extension):
             adhoc=cfg.adhoc,
             compat=cfg.compat,
             shadowing=cfg.propagation.uses_shadowing(),
+            capture_db=cfg.mac.captureThreshold,
         )
         self.net = SimNetwork(
             self.vehicle_names, self.station_names, self.station_pos, self.links.vradio, self.links.sradio,

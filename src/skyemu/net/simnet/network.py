@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from skyemu.net.access import DEFAULT_CAPTURE_DB, AirtimeModel, channel_domains
 from skyemu.net.channel import BuildingGrid, PropagationConfig, Radio
 from skyemu.net.linkstate import LinkParams, LinkState
 from skyemu.net.mac import UniformStream, attempt_times_s, contention, draw_broadcast, draw_exchange
@@ -59,6 +60,7 @@ class NetParams:
     adhoc: bool = True
     compat: str | None = None
     shadowing: bool = False
+    capture_db: float = DEFAULT_CAPTURE_DB
     #: free-form extras the caller wants in the summary
     info: dict[str, Any] = field(default_factory=dict)
 
@@ -126,13 +128,19 @@ class SimNetwork(Transport):
         )  # fmt: skip
         self.mode = self.links.mode
         self.station_pos = self.links.station_pos
+        radios = self.links.radio_all
+        #: spatial channel access (carrier sense, hidden-terminal collisions, airtime per tick)
+        self.access = AirtimeModel(
+            radios.cca_dbm, radios.noise_dbm, channel_domains(radios.freq_hz), self.links.rssi_from,
+            self.p.capture_db,
+        )  # fmt: skip
         self.t = 0.0
         self._heap: list[tuple[float, int, Callable[..., object], tuple]] = []
         self._seq = 0
         self._mid = 0
         self._handlers: dict[int, list[tuple[int | None, Callback]]] = {}
-        self._busy: dict[tuple[str, int], float] = {}
-        self._pending: dict[tuple[str, int], int] = {}
+        self._busy = np.zeros(n + m)  #: per transmitter: when its last queued frame leaves the air (s)
+        self._pending = np.zeros(n + m, dtype=np.int64)  #: per transmitter: frames queued or on the air
         # statistics
         self.sent = np.zeros(n + m, dtype=np.int64)  # unicast, by sender
         self.broadcasts = np.zeros(n + m, dtype=np.int64)
@@ -172,6 +180,7 @@ class SimNetwork(Transport):
         """
         self.advance(t - 1e-9)
         self.links.update(t, veh_pos)
+        self.access.tick(t)
 
     def _positions(self) -> np.ndarray:
         return self.links._positions()
@@ -345,23 +354,30 @@ class SimNetwork(Transport):
             low = int(np.argmin(table.rates))
             rate = np.full(len(snr), float(table.rates[low]))
             per = table.per[table.index(snr), low]
-        key = ("cell", tx - n) if tx >= n else (("cell", int(self.serving[tx])) if rx >= n else ("node", tx))
-        if self._pending.get(key, 0) >= self.p.queue_limit:
+        if self._pending[tx] >= self.p.queue_limit:
             self._lose(msg, "queue_full")
             return
-        start = max(self.t, self._busy.get(key, -math.inf))
+        start = max(self.t, float(self._busy[tx]))
+        ok_t, _ = attempt_times_s(self.mode, length, float(rate[0]), broadcast)
+        acc = self.access
+        p_coll = acc.collision_probability(tx, receivers, ok_t) if acc.active.size else None
+        if p_coll is not None and p_coll.any():  # hidden transmitters: a collided attempt fails like PER
+            per = np.where(p_coll > 0, per + p_coll - per * p_coll, per)
         if broadcast:
             ok, busy = self._draw_broadcast(per, length, float(rate[0]))
-            delay = np.full(len(per), busy)
+            attempts = 1
         else:
-            good, d0, a0 = self._draw_unicast(float(per[0]), length, float(rate[0]))
-            ok, delay, busy = [good], [d0], d0
-            msg.attempts += a0
+            good, busy, attempts = self._draw_unicast(float(per[0]), length, float(rate[0]))
+            ok = [good]
+            msg.attempts += attempts
             if msg.dst >= 0:
-                self._counter(msg.src, msg.dst)[3] += a0
-        self._busy[key] = start + busy
-        self._pending[key] = self._pending.get(key, 0) + 1
-        self._at(start + busy, self._release, key)
+                self._counter(msg.src, msg.dst)[3] += attempts
+        acc.offer(tx, busy, attempts)
+        busy = busy / acc.share(tx)  # the sensed neighbours' share of the channel defers this node
+        delay = np.full(len(per), busy)
+        self._busy[tx] = start + busy
+        self._pending[tx] += 1
+        self._at(start + busy, self._release, tx)
         if broadcast:
             for r, good, dly, d, sn in zip(receivers, ok, delay, dist, snr, strict=True):
                 if good:
@@ -398,8 +414,8 @@ class SimNetwork(Transport):
         assert self.tap is not None
         self.tap(self.t, tx, rx, msg, rate, snr, broadcast)
 
-    def _release(self, key: tuple[str, int]) -> None:
-        self._pending[key] -= 1
+    def _release(self, node: int) -> None:
+        self._pending[node] -= 1
 
     def _arrive(self, msg: _Msg, at: int, t: float) -> None:
         self._inflight.pop(msg.mid, None)

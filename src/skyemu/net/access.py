@@ -1,0 +1,230 @@
+"""Spatial channel access: who senses whom, who collides where, and how much airtime a node gets.
+
+One rule for both network modes (the emulated medium applies it frame by frame, the simulated network per
+network tick, statistically):
+
+* **Carrier sense** (:func:`sense_matrix`): node ``d`` senses node ``s`` when the power it receives from
+  ``s`` reaches its own CCA threshold (the radio's ``cca``, dBm) and both are on the same channel
+  (:func:`channel_domains`: the same carrier frequency). A node defers only to transmitters it senses, so
+  distant cells reuse the airtime and a node nobody senses burdens nobody.
+* **Capture** (:func:`copy_survives`): a frame from ``s`` overlapped at its receiver ``r`` by a transmission
+  of ``k`` is lost when ``r`` is ``k`` itself (half duplex), or when ``r`` senses ``k`` and the SINR of
+  ``s`` against ``k`` plus ``r``'s noise is below the capture threshold (``mac.captureThreshold``, dB).
+  Each overlapping transmission is tested on its own (the strongest one decides), as the emulated medium
+  does (``Medium._overlaps``).
+* **Airtime per tick** (:class:`AirtimeModel`, simulated mode): over each network tick every node's
+  offered airtime is summed; its **duty** ``d`` is that airtime over the tick length (clipped to 1). A
+  transmitter's channel is busy for the fraction ``b_s = Σ d_j`` of the nodes ``j`` it senses (its
+  contention neighbourhood), so it gets ``share_s = max(1 - b_s, 1 / (1 + n_s))`` of the channel
+  (``n_s`` = active nodes it senses; the floor is DCF's equal share when the neighbourhood is saturated):
+  its frames take ``airtime / share_s``. **Hidden terminals**: a node ``k`` that transmits with duty
+  ``d_k`` and mean frame time ``T_k`` overlaps a frame of length ``T`` from ``s`` with a Poisson expected
+  count ``m_k = d_k [s does not sense k] + d_k (T / T_k) [k does not sense s]`` (``k`` already on the air
+  when ``s`` starts / ``k`` starting during ``s``'s frame: the pure-ALOHA vulnerable window ``T_k + T``
+  when neither senses the other). The frame's collision probability at ``r`` is
+  ``1 - exp(-Σ_k m_k [k kills s's copy at r])`` with the capture rule above; the simulated network folds
+  it into the per-attempt loss, ``1 - (1 - PER)(1 - p_coll)``, so a collided attempt is retried like a
+  corrupted one (as the emulated medium re-queues a collided frame).
+
+Matrices are ``[src, dst]`` (row: transmitter, column: receiver), the emulated medium's link-table
+orientation; :class:`~skyemu.net.linkstate.LinkState` gives ``[rx, tx]`` (transpose it).
+
+Pure NumPy; imports nothing from skyemu.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+BoolArray = NDArray[np.bool_]
+
+DEFAULT_CAPTURE_DB = 10.0  #: SINR (dB) a receiver needs to decode a frame overlapped by another one
+
+
+def channel_domains(freq_hz: ArrayLike) -> IntArray:
+    """Channel domain of each node (K,): nodes on the same carrier (to 1 kHz) share a domain; nodes on
+    different channels never sense, hear or disturb each other."""
+    f = np.round(np.asarray(freq_hz, dtype=np.float64) / 1e3).astype(np.int64)
+    return np.unique(f, return_inverse=True)[1].astype(np.int64).reshape(f.shape)
+
+
+def sense_matrix(
+    rssi_src_dst_dbm: ArrayLike,
+    cca_dbm: ArrayLike,
+    domains_src: ArrayLike | None = None,
+    domains_dst: ArrayLike | None = None,
+    same: ArrayLike | None = None,
+) -> BoolArray:
+    """Carrier sense ``[src, dst]`` (S, D): ``dst`` senses ``src`` — RSSI at ``dst`` ≥ ``dst``'s CCA threshold.
+
+    rssi_src_dst_dbm (S, D) dBm; cca_dbm (D,) of the receivers; domains (S,) / (D,) channel domains
+    (None: one channel); same: (S, D) bool, True where src and dst are the same node (never senses itself;
+    default: the diagonal of a square matrix)."""
+    rssi = np.asarray(rssi_src_dst_dbm, dtype=np.float64)
+    out = rssi >= np.asarray(cca_dbm, dtype=np.float64)[None, :]
+    if domains_src is not None and domains_dst is not None:
+        out &= np.asarray(domains_src)[:, None] == np.asarray(domains_dst)[None, :]
+    if same is not None:
+        out &= ~np.asarray(same, dtype=bool)
+    elif out.ndim == 2 and out.shape[0] == out.shape[1]:
+        np.fill_diagonal(out, False)
+    return out
+
+
+def sinr_db(signal_dbm: ArrayLike, interference_dbm: ArrayLike, noise_dbm: ArrayLike) -> FloatArray:
+    """SINR (dB) of ``signal_dbm`` against one interferer plus noise (all dBm, broadcast together)."""
+    i_mw = 10.0 ** (np.asarray(interference_dbm, dtype=np.float64) / 10.0)
+    n_mw = 10.0 ** (np.asarray(noise_dbm, dtype=np.float64) / 10.0)
+    return np.asarray(signal_dbm, dtype=np.float64) - 10.0 * np.log10(i_mw + n_mw)
+
+
+def copy_survives(
+    signal_dbm: ArrayLike,
+    interference_dbm: ArrayLike,
+    noise_dbm: ArrayLike,
+    capture_db: float,
+    senses_interferer: ArrayLike,
+    receiver_is_interferer: ArrayLike = False,
+) -> BoolArray:
+    """Whether a frame copy at a receiver survives one overlapping transmission (the capture rule).
+
+    Lost if the receiver is the interferer (half duplex), or if it senses the interferer and the SINR
+    (:func:`sinr_db`) is below ``capture_db``; an interferer below the receiver's CCA threshold is ignored.
+    """
+    weak = sinr_db(signal_dbm, interference_dbm, noise_dbm) < capture_db
+    lost = np.asarray(receiver_is_interferer, dtype=bool) | (np.asarray(senses_interferer, dtype=bool) & weak)
+    return ~lost
+
+
+def channel_share(busy: ArrayLike, n_sensed: ArrayLike) -> FloatArray:
+    """Fraction of the channel a transmitter gets: ``max(1 - busy, 1 / (1 + n_sensed))`` (see module doc)."""
+    b = np.asarray(busy, dtype=np.float64)
+    n = np.asarray(n_sensed, dtype=np.float64)
+    return np.maximum(1.0 - b, 1.0 / (1.0 + n))
+
+
+def overlap_mean(
+    duty: ArrayLike, frame_s: float | ArrayLike, mean_frame_s: ArrayLike, s_senses_k: ArrayLike,
+    k_senses_s: ArrayLike,
+) -> FloatArray:  # fmt: skip
+    """Expected number of transmissions of nodes ``k`` overlapping one frame of ``frame_s`` from ``s``:
+    ``d_k [not s senses k] + d_k frame_s / T_k [not k senses s]`` (Poisson, see module doc)."""
+    d = np.asarray(duty, dtype=np.float64)
+    tk = np.asarray(mean_frame_s, dtype=np.float64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        during = np.where(tk > 0, d * np.asarray(frame_s, dtype=np.float64) / tk, 0.0)
+    return d * ~np.asarray(s_senses_k, dtype=bool) + during * ~np.asarray(k_senses_s, dtype=bool)
+
+
+RssiFrom = Callable[[IntArray], FloatArray]  #: tx indices (T,) -> RSSI (K, T) dBm ``[rx, tx]``
+
+
+class AirtimeModel:
+    """The per-tick airtime state of the simulated network (see the module docstring).
+
+    Args:
+        cca_dbm (K,): CCA threshold of every node (dBm); noise_dbm (K,): noise floor (dBm);
+        domains (K,): channel domain of every node (:func:`channel_domains`);
+        rssi_from: ``rssi_from(tx) -> (K, T)`` RSSI ``[rx, tx]`` at every node from the transmitters ``tx``
+            at the current positions (:meth:`skyemu.net.linkstate.LinkState.rssi_from`);
+        capture_db: the capture threshold (dB).
+
+    :meth:`offer` books a transmission's airtime during a tick; :meth:`tick` closes the tick (duty, mean
+    frame time, the active transmitters and what everybody senses of them); :meth:`share` and
+    :meth:`collision_probability` are what a frame sent during the next tick sees.
+    """
+
+    def __init__(
+        self,
+        cca_dbm: ArrayLike,
+        noise_dbm: ArrayLike,
+        domains: ArrayLike,
+        rssi_from: RssiFrom,
+        capture_db: float = DEFAULT_CAPTURE_DB,
+    ) -> None:
+        self.cca = np.asarray(cca_dbm, dtype=np.float64)
+        self.noise = np.asarray(noise_dbm, dtype=np.float64)
+        self.dom = np.asarray(domains, dtype=np.int64)
+        self.k = k = len(self.cca)
+        self.rssi_from = rssi_from
+        self.capture_db = float(capture_db)
+        self._air = np.zeros(k)  #: airtime offered this tick (s)
+        self._frames = np.zeros(k)  #: attempts offered this tick
+        self.duty = np.zeros(k)  #: (K,) airtime fraction of the last tick
+        self.mean_frame_s = np.zeros(k)  #: (K,) mean airtime per attempt in the last tick (s)
+        self.active = np.zeros(0, dtype=np.int64)  #: transmitters of the last tick (A,)
+        self.busy = np.zeros(k)  #: (K,) channel busy fraction each node senses
+        self.n_sensed = np.zeros(k, dtype=np.int64)  #: (K,) active transmitters each node senses
+        self._r_act = np.zeros((k, 0))  #: (K, A) RSSI [rx, active tx]
+        self._s_act = np.zeros((k, 0), dtype=bool)  #: (K, A) rx senses active tx
+        self._cols: dict[int, FloatArray] = {}  #: per-tick RSSI column (K,) from a transmitter
+        self._t: float | None = None
+
+    def offer(self, node: int, airtime_s: float, attempts: int) -> None:
+        """Book ``airtime_s`` of channel time (``attempts`` frames) transmitted by ``node`` this tick."""
+        self._air[node] += airtime_s
+        self._frames[node] += attempts
+
+    def tick(self, t: float) -> None:
+        """Close the tick ending at ``t`` (s): duties, the active set and its sensing (one batched call)."""
+        dt = 0.0 if self._t is None else t - self._t
+        self._t = t
+        self._cols.clear()
+        if dt <= 0.0:
+            return
+        self.duty = np.minimum(self._air / dt, 1.0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            self.mean_frame_s = np.where(self._frames > 0, self._air / np.maximum(self._frames, 1), 0.0)
+        self._air[:] = 0.0
+        self._frames[:] = 0.0
+        self.active = np.flatnonzero(self.duty > 0).astype(np.int64)
+        if self.active.size == 0:
+            self._r_act = np.zeros((self.k, 0))
+            self._s_act = np.zeros((self.k, 0), dtype=bool)
+            self.busy = np.zeros(self.k)
+            self.n_sensed = np.zeros(self.k, dtype=np.int64)
+            return
+        a = self.active
+        self._r_act = r = np.asarray(self.rssi_from(a), dtype=np.float64).reshape(self.k, a.size)
+        same = np.arange(self.k)[:, None] == a[None, :]
+        # rx senses tx: sense_matrix is [src, dst]; here [rx, tx] = its transpose
+        self._s_act = sense_matrix(r.T, self.cca, self.dom[a], self.dom, same.T).T
+        self.busy = self._s_act.astype(np.float64) @ self.duty[a]
+        self.n_sensed = self._s_act.sum(axis=1).astype(np.int64)
+
+    def share(self, node: int) -> float:
+        """Fraction of the channel ``node`` gets now (:func:`channel_share` of what it sensed last tick)."""
+        return float(channel_share(self.busy[node], self.n_sensed[node]))
+
+    def _column(self, tx: int) -> FloatArray:
+        col = self._cols.get(tx)
+        if col is None:
+            col = self._cols[tx] = np.asarray(self.rssi_from(np.array([tx])), dtype=np.float64).reshape(-1)
+        return col
+
+    def collision_probability(self, tx: int, rx: ArrayLike, frame_s: float) -> FloatArray:
+        """Probability (R,) that a frame of ``frame_s`` from ``tx`` is destroyed at each receiver ``rx`` (R,)
+        by a hidden transmission of the last tick's active nodes (see the module docstring)."""
+        rx = np.asarray(rx, dtype=np.int64).reshape(-1)
+        a = self.active
+        keep = a != tx
+        if not keep.any() or rx.size == 0:
+            return np.zeros(rx.size)
+        a = a[keep]
+        r_act = self._r_act[:, keep]  # (K, A')
+        s_act = self._s_act[:, keep]
+        col = self._column(tx)  # RSSI at every node from tx
+        k_senses_s = (col[a] >= self.cca[a]) & (self.dom[a] == self.dom[tx])
+        m = overlap_mean(self.duty[a], frame_s, self.mean_frame_s[a], s_act[tx], k_senses_s)  # (A',)
+        if not (m > 0).any():
+            return np.zeros(rx.size)
+        survive = copy_survives(
+            col[rx][:, None], r_act[rx], self.noise[rx][:, None], self.capture_db, s_act[rx],
+            rx[:, None] == a[None, :],
+        )  # fmt: skip
+        return 1.0 - np.exp(-((~survive) * m[None, :]).sum(axis=1))
