@@ -60,7 +60,7 @@ def sense_matrix(
     domains_dst: ArrayLike | None = None,
     same: ArrayLike | None = None,
 ) -> BoolArray:
-    """Carrier sense ``[src, dst]`` (S, D): ``dst`` senses ``src`` — RSSI at ``dst`` ≥ ``dst``'s CCA threshold.
+    """Carrier sense ``[src, dst]`` (S, D): ``dst`` senses ``src`` (RSSI at ``dst`` ≥ its CCA threshold).
 
     rssi_src_dst_dbm (S, D) dBm; cca_dbm (D,) of the receivers; domains (S,) / (D,) channel domains
     (None: one channel); same: (S, D) bool, True where src and dst are the same node (never senses itself;
