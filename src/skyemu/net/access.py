@@ -17,11 +17,15 @@ network tick, statistically):
   transmitter's channel is busy for the fraction ``b_s = Σ d_j`` of the nodes ``j`` it senses (its
   contention neighbourhood), so it gets ``share_s = max(1 - b_s, 1 / (1 + n_s))`` of the channel
   (``n_s`` = active nodes it senses; the floor is DCF's equal share when the neighbourhood is saturated):
-  its frames take ``airtime / share_s``. **Hidden terminals**: a node ``k`` that transmits with duty
-  ``d_k`` and mean frame time ``T_k`` overlaps a frame of length ``T`` from ``s`` with a Poisson expected
-  count ``m_k = d_k [s does not sense k] + d_k (T / T_k) [k does not sense s]`` (``k`` already on the air
-  when ``s`` starts / ``k`` starting during ``s``'s frame: the pure-ALOHA vulnerable window ``T_k + T``
-  when neither senses the other). The frame's collision probability at ``r`` is
+  its frames take ``airtime / share_s``. A frame ready while a transmitter it senses is on the air starts
+  after the attempt of that transmission on the air (so simultaneous reports of one cell are serialised
+  even at light load; a retry is a new channel access, so it waits one attempt, not the whole exchange).
+  The duty counts airtime when it is used (a frame's exchange, retries included, when it leaves the air).
+* **Hidden terminals**: a node ``k`` that transmits with duty ``d_k`` and mean frame time ``T_k``
+  overlaps a frame of length ``T`` from ``s`` with a Poisson expected count
+  ``m_k = d_k [s does not sense k] + d_k (T / T_k) [k does not sense s]`` (``k`` already on the air when
+  ``s`` starts / ``k`` starting during ``s``'s frame: the pure-ALOHA vulnerable window ``T_k + T`` when
+  neither senses the other). The frame's collision probability at ``r`` is
   ``1 - exp(-Σ_k m_k [k kills s's copy at r])`` with the capture rule above; the simulated network folds
   it into the per-attempt loss, ``1 - (1 - PER)(1 - p_coll)``, so a collided attempt is retried like a
   corrupted one (as the emulated medium re-queues a collided frame).
@@ -34,6 +38,7 @@ Pure NumPy; imports nothing from skyemu.
 
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Callable
 
 import numpy as np
@@ -164,6 +169,11 @@ class AirtimeModel:
         self._s_act = np.zeros((k, 0), dtype=bool)  #: (K, A) rx senses active tx
         self._cols: dict[int, FloatArray] = {}  #: per-tick RSSI column (K,) from a transmitter
         self._t: float | None = None
+        #: per node: its scheduled transmissions (start s, end s, time per attempt s), oldest first
+        self._sched: list[deque[tuple[float, float, float]]] = [deque() for _ in range(k)]
+        self._on_start = np.full(k, np.inf)  #: start of each node's current (oldest unfinished) exchange
+        self._on_end = np.full(k, -np.inf)  #: its end (s)
+        self._on_attempt = np.ones(k)  #: its time per attempt (s)
 
     def offer(self, node: int, airtime_s: float, attempts: int) -> None:
         """Book ``airtime_s`` of channel time (``attempts`` frames) transmitted by ``node`` this tick."""
@@ -196,6 +206,47 @@ class AirtimeModel:
         self._s_act = sense_matrix(r.T, self.cca, self.dom[a], self.dom, same.T).T
         self.busy = self._s_act.astype(np.float64) @ self.duty[a]
         self.n_sensed = self._s_act.sum(axis=1).astype(np.int64)
+
+    def senses(self, rx: int, tx: IntArray) -> BoolArray:
+        """Whether node ``rx`` senses each transmitter ``tx`` (T,) at the current positions."""
+        tx = np.asarray(tx, dtype=np.int64).reshape(-1)
+        rssi = np.array([self._column(int(j))[rx] for j in tx], dtype=np.float64)
+        return (rssi >= self.cca[rx]) & (self.dom[tx] == self.dom[rx]) & (tx != rx)
+
+    def defer_until(self, node: int, t: float) -> float:
+        """When ``node`` may start a frame it has ready at ``t`` (s): after the attempt on the air at ``t`` of
+        every transmitter it senses (exact; a retry is a new channel access, so it waits one attempt, not a
+        whole exchange), else ``t``. Their average load over the tick is :meth:`share`'s business."""
+        on = np.flatnonzero((self._on_start <= t) & (self._on_end > t))
+        if on.size == 0:
+            return t
+        on = on[self.senses(node, on)]
+        if on.size == 0:
+            return t
+        st, att = self._on_start[on], self._on_attempt[on]
+        ends = np.minimum(st + np.floor((t - st) / att + 1.0) * att, self._on_end[on])
+        return max(t, float(ends.max()))
+
+    def transmit(self, node: int, start: float, end: float, attempts: int = 1) -> None:
+        """Schedule ``node``'s next exchange (``attempts`` attempts) on ``[start, end)`` (s)."""
+        q = self._sched[node]
+        q.append((start, end, (end - start) / max(attempts, 1)))
+        if len(q) == 1:
+            self._head(node)
+
+    def release(self, node: int) -> None:
+        """``node``'s oldest scheduled exchange has ended."""
+        q = self._sched[node]
+        if q:
+            q.popleft()
+        self._head(node)
+
+    def _head(self, node: int) -> None:
+        q = self._sched[node]
+        if q:
+            self._on_start[node], self._on_end[node], self._on_attempt[node] = q[0]
+        else:
+            self._on_start[node], self._on_end[node] = np.inf, -np.inf
 
     def share(self, node: int) -> float:
         """Fraction of the channel ``node`` gets now (:func:`channel_share` of what it sensed last tick)."""

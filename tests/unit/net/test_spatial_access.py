@@ -171,13 +171,16 @@ def _cell_delay(o_pos: list[float] | None) -> tuple[float, SimNetwork]:
         sends += periodic(1, 2, 2e-3, 2.0, rng)
     log = drive(net, pos, sends, 2.02)  # the last tick closes while the traffic runs
     sent, ok, delay = per_src(log, "v0")
-    assert ok == sent > 500
+    assert sent > 500 and ok > 0.95 * sent  # (the last ones may still be on the air)
     return delay, net
 
 
 def test_an_out_of_range_node_retrying_burdens_only_its_neighbourhood() -> None:
-    quiet, _ = _cell_delay(None)
+    quiet, net = _cell_delay(None)
+    assert net.message_log()["lost_reason"].count("") == 950  # v0: everything delivered
     far, net = _cell_delay([3000.0, 0.0, 10.0])  # nobody senses it
+    assert sum(r == "" for r, s in zip(net.message_log()["lost_reason"], net.message_log()["src"],
+                                       strict=True) if s == "v0") == 950  # fmt: skip
     assert net.access.duty[1] > 0.9  # it keeps its own channel busy, retrying into the void ...
     acc = net.access
     assert acc.busy[0] == 0.0 and acc.busy[3] == pytest.approx(acc.duty[0])  # v0, bs1 do not sense it

@@ -357,9 +357,9 @@ class SimNetwork(Transport):
         if self._pending[tx] >= self.p.queue_limit:
             self._lose(msg, "queue_full")
             return
-        start = max(self.t, float(self._busy[tx]))
-        ok_t, _ = attempt_times_s(self.mode, length, float(rate[0]), broadcast)
         acc = self.access
+        start = acc.defer_until(tx, max(self.t, float(self._busy[tx])))
+        ok_t, _ = attempt_times_s(self.mode, length, float(rate[0]), broadcast)
         p_coll = acc.collision_probability(tx, receivers, ok_t) if acc.active.size else None
         if p_coll is not None and p_coll.any():  # hidden transmitters: a collided attempt fails like PER
             per = np.where(p_coll > 0, per + p_coll - per * p_coll, per)
@@ -372,12 +372,13 @@ class SimNetwork(Transport):
             msg.attempts += attempts
             if msg.dst >= 0:
                 self._counter(msg.src, msg.dst)[3] += attempts
-        acc.offer(tx, busy, attempts)
+        air = busy
         busy = busy / acc.share(tx)  # the sensed neighbours' share of the channel defers this node
         delay = np.full(len(per), busy)
         self._busy[tx] = start + busy
+        acc.transmit(tx, start, start + busy, attempts)
         self._pending[tx] += 1
-        self._at(start + busy, self._release, tx)
+        self._at(start + busy, self._release, tx, air, attempts)
         if broadcast:
             for r, good, dly, d, sn in zip(receivers, ok, delay, dist, snr, strict=True):
                 if good:
@@ -414,8 +415,11 @@ class SimNetwork(Transport):
         assert self.tap is not None
         self.tap(self.t, tx, rx, msg, rate, snr, broadcast)
 
-    def _release(self, node: int) -> None:
+    def _release(self, node: int, air_s: float, attempts: int) -> None:
+        """A frame of ``node`` has left the air: its airtime counts in this tick's duty."""
         self._pending[node] -= 1
+        self.access.release(node)
+        self.access.offer(node, air_s, attempts)
 
     def _arrive(self, msg: _Msg, at: int, t: float) -> None:
         self._inflight.pop(msg.mid, None)
