@@ -13,9 +13,12 @@ steps the :class:`~skyemu.net.channel.Associator` (events ``attach``, ``handover
 
 An air hop takes the link at the moment it is transmitted: SNR → best-goodput rate and PER for the frame's
 length (:func:`~skyemu.net.per.per_table`), then :func:`~skyemu.net.mac.simulate_delivery` draws the
-attempts (backoff, retries, ACKs) from the network's seeded generator. Transmissions of one cell (a base
-station and its vehicles) and of one ad hoc sender are serialised: a frame starts when the previous one of
-the same medium has finished (queueing delay). Delivery time = queueing + airtime + retries (+ backhaul).
+attempts (backoff, retries, ACKs) from the network's seeded generator. Channel access is spatial
+(:mod:`skyemu.net.access`, :attr:`SimNetwork.access`): every transmitter has its own queue; it defers to
+the attempt on the air of each node it senses and shares the channel with the duty its sensed
+neighbours had in the last network tick; hidden transmitters add a collision probability at the receiver
+(SINR against ``mac.captureThreshold``) to every attempt's loss. Delivery time = queueing + deferral +
+airtime + retries (+ backhaul).
 Events run in (time, sequence) order, so a seed gives the same log.
 
 Pure NumPy + the channel library; no import of sim, viewer or cli (the extension wires it into a run).
