@@ -5,7 +5,9 @@ nobody, and the rule is the emulated medium's (same sensing matrix, same capture
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from types import SimpleNamespace
+from typing import Any
 
 import numpy as np
 import pytest
@@ -27,7 +29,7 @@ HEADER = 64
 
 
 def make_net(veh: np.ndarray, stations: np.ndarray = FAR, seed: int = 1, radio: dict | None = None,
-             **params: object) -> SimNetwork:  # fmt: skip
+             **params: Any) -> SimNetwork:  # fmt: skip
     n, m = len(veh), len(stations)
     return SimNetwork(
         [f"v{i}" for i in range(n)], [f"bs{j + 1}" for j in range(m)], stations,
@@ -35,7 +37,7 @@ def make_net(veh: np.ndarray, stations: np.ndarray = FAR, seed: int = 1, radio: 
     )  # fmt: skip
 
 
-def drive(net: SimNetwork, pos: np.ndarray, sends: list[tuple[float, int, object]], until: float,
+def drive(net: SimNetwork, pos: np.ndarray, sends: Sequence[tuple[float, int, Any]], until: float,
           nbytes: int = 1000, tick: float = 0.05) -> dict[str, list]:  # fmt: skip
     """Send ``nbytes`` on the air (payload + header) at each (t, src, dst); network ticks every ``tick`` s
     with fixed positions; returns the message log."""
@@ -54,8 +56,8 @@ def drive(net: SimNetwork, pos: np.ndarray, sends: list[tuple[float, int, object
     return net.message_log()
 
 
-def periodic(src: int, dst: object, period: float, until: float, rng: np.random.Generator,
-             start: float = 0.1) -> list[tuple[float, int, object]]:  # fmt: skip
+def periodic(src: int, dst: Any, period: float, until: float, rng: np.random.Generator,
+             start: float = 0.1) -> list[tuple[float, int, Any]]:  # fmt: skip
     """One send every ``period`` s from ``start`` to ``until`` (s), each jittered by U(0, period)."""
     k = np.arange(start, until, period)
     return [(float(t), src, dst) for t in k + rng.uniform(0, period, k.size)]
@@ -232,7 +234,9 @@ def test_capture_decision_is_the_emulated_mediums(c_at_b: float) -> None:
     rssi = np.full((3, 3), -50.0)
     rssi[2, 1] = c_at_b
     cfg = MediumConfig(timing=MacTiming(backoff="none", retry_limit=1), capture_db=10.0, noise_dbm=-95.0)
-    m = Medium([-1] * 3, MACS, LinkTable(3, rate_mbit_s=54.0, cca=cca, rssi_dbm=rssi), cfg)
+    lt = LinkTable(3, rate_mbit_s=54.0)
+    lt.update(cca=cca, rssi_dbm=rssi)
+    m = Medium([-1] * 3, MACS, lt, cfg)
     m.on_frame(0, _frame(1, 0), now=0.0)
     m.on_frame(2, _frame(1, 2), now=50e-6)  # C starts while A is on the air
     received = {src for _, dst, f in m.pop_due(1.0) for src in (MACS.index(f[6:12]),) if dst == 1}
@@ -254,7 +258,8 @@ def test_hidden_terminal_loss_agrees_with_the_emulated_medium() -> None:
     timing = MacTiming(backoff="none", retry_limit=1)
     period = 10 * timing.attempt_us(1000, 54.0)[0] * 1e-6
     n = 4000
-    lt = LinkTable(3, rate_mbit_s=54.0, cca=sense[:3, :3], rssi_dbm=rssi_rx_tx.T[:3, :3])
+    lt = LinkTable(3, rate_mbit_s=54.0)
+    lt.update(cca=sense[:3, :3], rssi_dbm=rssi_rx_tx.T[:3, :3])
     m = Medium([-1] * 3, MACS, lt, MediumConfig(timing=timing, queue_limit=1000, noise_dbm=-91.0))
     t_c = np.sort(np.random.default_rng(1).uniform(0, n * period, n))
     for t, s in sorted([(k * period, 0) for k in range(n)] + [(t, 2) for t in t_c]):
