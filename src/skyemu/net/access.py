@@ -126,7 +126,8 @@ def overlap_mean(
     return d * ~np.asarray(s_senses_k, dtype=bool) + during * ~np.asarray(k_senses_s, dtype=bool)
 
 
-RssiFrom = Callable[[IntArray], FloatArray]  #: tx indices (T,) -> RSSI (K, T) dBm ``[rx, tx]``
+#: ``rssi_from(tx (T,), floor_dbm)`` -> RSSI (K, T) dBm ``[rx, tx]``, exact at least where >= floor_dbm
+RssiFrom = Callable[[IntArray, float], FloatArray]
 
 
 class AirtimeModel:
@@ -135,8 +136,9 @@ class AirtimeModel:
     Args:
         cca_dbm (K,): CCA threshold of every node (dBm); noise_dbm (K,): noise floor (dBm);
         domains (K,): channel domain of every node (:func:`channel_domains`);
-        rssi_from: ``rssi_from(tx) -> (K, T)`` RSSI ``[rx, tx]`` at every node from the transmitters ``tx``
-            at the current positions (:meth:`skyemu.net.linkstate.LinkState.rssi_from`);
+        rssi_from: ``rssi_from(tx, floor_dbm) -> (K, T)`` RSSI ``[rx, tx]`` at every node from the
+            transmitters ``tx`` at the current positions, exact where it reaches ``floor_dbm`` (the lowest
+            CCA threshold; :meth:`skyemu.net.linkstate.LinkState.rssi_from`);
         capture_db: the capture threshold (dB).
 
     :meth:`offer` books a transmission's airtime during a tick; :meth:`tick` closes the tick (duty, mean
@@ -157,6 +159,7 @@ class AirtimeModel:
         self.dom = np.asarray(domains, dtype=np.int64)
         self.k = k = len(self.cca)
         self.rssi_from = rssi_from
+        self._floor = float(self.cca.min()) if k else 0.0  #: powers below every CCA threshold do not matter
         self.capture_db = float(capture_db)
         self._air = np.zeros(k)  #: airtime offered this tick (s)
         self._frames = np.zeros(k)  #: attempts offered this tick
@@ -200,7 +203,8 @@ class AirtimeModel:
             self.n_sensed = np.zeros(self.k, dtype=np.int64)
             return
         a = self.active
-        self._r_act = r = np.asarray(self.rssi_from(a), dtype=np.float64).reshape(self.k, a.size)
+        r = np.asarray(self.rssi_from(a, self._floor), dtype=np.float64).reshape(self.k, a.size)
+        self._r_act = r
         same = np.arange(self.k)[:, None] == a[None, :]
         # rx senses tx: sense_matrix is [src, dst]; here [rx, tx] = its transpose
         self._s_act = sense_matrix(r.T, self.cca, self.dom[a], self.dom, same.T).T
@@ -255,7 +259,8 @@ class AirtimeModel:
     def _column(self, tx: int) -> FloatArray:
         col = self._cols.get(tx)
         if col is None:
-            col = self._cols[tx] = np.asarray(self.rssi_from(np.array([tx])), dtype=np.float64).reshape(-1)
+            col = np.asarray(self.rssi_from(np.array([tx]), self._floor), dtype=np.float64).reshape(-1)
+            self._cols[tx] = col
         return col
 
     def collision_probability(self, tx: int, rx: ArrayLike, frame_s: float) -> FloatArray:
@@ -263,19 +268,22 @@ class AirtimeModel:
         by a hidden transmission of the last tick's active nodes (see the module docstring)."""
         rx = np.asarray(rx, dtype=np.int64).reshape(-1)
         a = self.active
-        keep = a != tx
-        if not keep.any() or rx.size == 0:
+        if a.size == 0 or rx.size == 0:
             return np.zeros(rx.size)
-        a = a[keep]
-        r_act = self._r_act[:, keep]  # (K, A')
-        s_act = self._s_act[:, keep]
+        # only transmitters some receiver senses (or that are a receiver) can destroy a copy
+        cand = np.flatnonzero((self._s_act[rx].any(axis=0) | np.isin(a, rx)) & (a != tx))
+        if cand.size == 0:
+            return np.zeros(rx.size)
+        k = a[cand]
         col = self._column(tx)  # RSSI at every node from tx
-        k_senses_s = (col[a] >= self.cca[a]) & (self.dom[a] == self.dom[tx])
-        m = overlap_mean(self.duty[a], frame_s, self.mean_frame_s[a], s_act[tx], k_senses_s)  # (A',)
-        if not (m > 0).any():
+        k_senses_s = (col[k] >= self.cca[k]) & (self.dom[k] == self.dom[tx])
+        m = overlap_mean(self.duty[k], frame_s, self.mean_frame_s[k], self._s_act[tx, cand], k_senses_s)
+        live = m > 0
+        if not live.any():
             return np.zeros(rx.size)
+        cand, k, m = cand[live], k[live], m[live]
         survive = copy_survives(
-            col[rx][:, None], r_act[rx], self.noise[rx][:, None], self.capture_db, s_act[rx],
-            rx[:, None] == a[None, :],
+            col[rx][:, None], self._r_act[rx[:, None], cand[None, :]], self.noise[rx][:, None],
+            self.capture_db, self._s_act[rx[:, None], cand[None, :]], rx[:, None] == k[None, :],
         )  # fmt: skip
         return 1.0 - np.exp(-((~survive) * m[None, :]).sum(axis=1))

@@ -294,19 +294,32 @@ class LinkState:
     def _positions(self) -> np.ndarray:
         return np.concatenate([self.veh_pos, self.station_pos], axis=0)
 
-    def rssi_from(self, tx: np.ndarray) -> np.ndarray:
+    def rssi_from(self, tx: np.ndarray, floor_dbm: float | None = None) -> np.ndarray:
         """RSSI (K, T) dBm ``[rx, tx]`` at every node (vehicles, then stations) from the transmitters ``tx``
         (T,) at the last tick: the same numbers as the matching columns of :meth:`all_pairs` (vehicle ↔
         station from this tick's link table, the rest the median channel), computed for those columns only;
-        a node does not receive itself (-inf)."""
+        a node does not receive itself (-inf).
+
+        ``floor_dbm``: only pairs whose open-field RSSI reaches it are traced through the building grid;
+        the others keep the open-field value, an upper bound below the floor (the channel-access rule only
+        asks whether a power reaches a CCA threshold, so ``floor_dbm`` = the lowest one is exact for it).
+        """
         tx = np.asarray(tx, dtype=np.int64).reshape(-1)
         n = self.n_vehicles
         pos = self._positions()
+        grid = self.grid if self.p.compat is None else None
+        cull = floor_dbm is not None and grid is not None and self.cfg_pair.model != "airToGround"
         lt = compute_links(
-            pos, pos[tx], self.radio_all, _sub(self.radio_all, tx), self.cfg_pair,
-            self.grid if self.p.compat is None else None,
+            pos, pos[tx], self.radio_all, _sub(self.radio_all, tx), self.cfg_pair, None if cull else grid,
         )  # fmt: skip
         rssi = np.array(lt.rssi_dbm, dtype=np.float64)
+        if cull and grid is not None:
+            ri, ci = np.nonzero(rssi >= floor_dbm)
+            if ri.size:
+                ant = pos.copy()
+                ant[:, 2] += self.radio_all.height_offset_m
+                blocked, walls = grid.los(ant[ri], ant[tx[ci]])
+                rssi[ri, ci] -= blocked * self.cfg_pair.nlos_extra_db + walls * self.cfg_pair.wall_loss_db
         if n and self.n_stations and self.ticks:
             veh = tx < n
             if veh.any():  # vehicle -> stations: this tick's uplink table

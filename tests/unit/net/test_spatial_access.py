@@ -216,6 +216,31 @@ def test_carrier_sense_matrix_is_the_emulated_backends() -> None:
     assert np.allclose(np.nan_to_num(cols, neginf=-999), np.nan_to_num(rssi_rx_tx, neginf=-999))
 
 
+def test_rssi_from_traces_buildings_exactly_above_the_floor() -> None:
+    """With buildings, :meth:`LinkState.rssi_from` traces only pairs whose open-field power reaches the
+    floor: every value at or above it equals the full all-pairs channel; those below stay below it."""
+    from skyemu.net.los import BuildingGrid
+
+    rng = np.random.default_rng(4)
+    k = 40
+    pos = np.c_[rng.uniform(-200, 200, (k, 2)), rng.uniform(2, 30, k)]
+    centres = np.array([[0.0, 0.0, 20.0], [80.0, -60.0, 15.0], [-90.0, 70.0, 25.0]])
+    grid = BuildingGrid(centres, np.array([[30.0, 20.0, 20.0], [15, 25, 15], [20, 20, 25]]), np.zeros(3))
+    ls = LinkState([f"v{i}" for i in range(k)], ["bs"], np.array([[0.0, 0.0, 60.0]]), Radio(n=k), Radio(n=1),
+                   PropagationConfig(), grid)  # fmt: skip
+    ls.update(0.0, pos)
+    full, _, _ = ls.all_pairs()
+    tx = np.array([0, 5, 17, 39, 40])
+    got = ls.rssi_from(tx, -90.0)
+    ref = full[:, tx]
+    hi = ref >= -90.0
+    assert hi.sum() > 20 and (~hi).sum() > 20
+    assert np.allclose(got[hi], ref[hi])
+    assert (got[~hi] < -90.0).all()  # untraced pairs: the open-field bound, still below the floor
+    assert np.allclose(np.nan_to_num(ls.rssi_from(tx), neginf=-999), np.nan_to_num(ref, neginf=-999))
+    assert (got[~hi] > ref[~hi] + 5).any()  # some of them are shadowed by the buildings
+
+
 MACS = [bytes([2, 0x53, 0x45, 0, 0, i]) for i in range(3)]
 
 
