@@ -313,7 +313,7 @@ class LinkState:
             pos, pos[tx], self.radio_all, _sub(self.radio_all, tx), self.cfg_pair, None if cull else grid,
         )  # fmt: skip
         rssi = np.array(lt.rssi_dbm, dtype=np.float64)
-        if cull and grid is not None:
+        if cull and grid is not None and floor_dbm is not None:
             ri, ci = np.nonzero(rssi >= floor_dbm)
             if ri.size:
                 ant = pos.copy()
