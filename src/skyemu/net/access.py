@@ -15,9 +15,10 @@ network tick, statistically):
 * **Airtime per tick** (:class:`AirtimeModel`, simulated mode): over each network tick every node's
   offered airtime is summed; its **duty** ``d`` is that airtime over the tick length (clipped to 1). A
   transmitter's channel is busy for the fraction ``b_s = Σ d_j`` of the nodes ``j`` it senses (its
-  contention neighbourhood), so it gets ``share_s = max(1 - b_s, 1 / (1 + n_s))`` of the channel
-  (``n_s`` = active nodes it senses; the floor is DCF's equal share when the neighbourhood is saturated):
-  its frames take ``airtime / share_s``. A frame ready while a transmitter it senses is on the air starts
+  contention neighbourhood), and it gets the max-min fair share of the channel among them
+  (:func:`channel_share`: ``1 - b_s`` while that exceeds every neighbour's duty, else the level ``L`` with
+  ``L + Σ min(d_j, L) = 1``, DCF's equal share of a saturated neighbourhood): its frames take
+  ``airtime / share_s``. A frame ready while a transmitter it senses is on the air starts
   after the attempt of that transmission on the air (so simultaneous reports of one cell are serialised
   even at light load; a retry is a new channel access, so it waits one attempt, not the whole exchange).
   The duty counts airtime when it is used (a frame's exchange, retries included, when it leaves the air).
@@ -106,11 +107,22 @@ def copy_survives(
     return ~lost
 
 
-def channel_share(busy: ArrayLike, n_sensed: ArrayLike) -> FloatArray:
-    """Fraction of the channel a transmitter gets: ``max(1 - busy, 1 / (1 + n_sensed))`` (see module doc)."""
-    b = np.asarray(busy, dtype=np.float64)
-    n = np.asarray(n_sensed, dtype=np.float64)
-    return np.maximum(1.0 - b, 1.0 / (1.0 + n))
+def channel_share(sensed_duty: ArrayLike) -> float:
+    """Fraction of the channel a transmitter gets among sensed neighbours with these duties (D,): the
+    max-min fair level ``L`` with ``L + Σ min(d_j, L) = 1`` — neighbours asking less than ``L`` keep their
+    duty, the others and this node get ``L`` each (DCF's equal share of a saturated neighbourhood;
+    ``1 - Σ d_j`` when that is larger than every ``d_j``)."""
+    d = np.sort(np.clip(np.asarray(sensed_duty, dtype=np.float64).reshape(-1), 0.0, 1.0))
+    n = d.size
+    if n == 0:
+        return 1.0
+    kept = np.concatenate([[0.0], np.cumsum(d)])  # the k smallest keep theirs, k = 0..n
+    k = np.arange(n + 1)
+    level = (1.0 - kept) / (n - k + 1.0)
+    lo = np.concatenate([[0.0], d])  # d[k-1]
+    hi = np.concatenate([d, [np.inf]])  # d[k]
+    ok = (level >= lo - 1e-12) & (level <= hi + 1e-12)
+    return float(level[np.argmax(ok)]) if ok.any() else 1.0 / (n + 1.0)
 
 
 def overlap_mean(
@@ -171,6 +183,7 @@ class AirtimeModel:
         self._r_act = np.zeros((k, 0))  #: (K, A) RSSI [rx, active tx]
         self._s_act = np.zeros((k, 0), dtype=bool)  #: (K, A) rx senses active tx
         self._cols: dict[int, FloatArray] = {}  #: per-tick RSSI column (K,) from a transmitter
+        self._shares: dict[int, float] = {}  #: per-tick channel share of a transmitter
         self._t: float | None = None
         #: per node: its scheduled transmissions (start s, end s, time per attempt s), oldest first
         self._sched: list[deque[tuple[float, float, float]]] = [deque() for _ in range(k)]
@@ -188,6 +201,7 @@ class AirtimeModel:
         dt = 0.0 if self._t is None else t - self._t
         self._t = t
         self._cols.clear()
+        self._shares.clear()
         if dt <= 0.0:
             return
         self.duty = np.minimum(self._air / dt, 1.0)
@@ -253,8 +267,15 @@ class AirtimeModel:
             self._on_start[node], self._on_end[node] = np.inf, -np.inf
 
     def share(self, node: int) -> float:
-        """Fraction of the channel ``node`` gets now (:func:`channel_share` of what it sensed last tick)."""
-        return float(channel_share(self.busy[node], self.n_sensed[node]))
+        """Fraction of the channel ``node`` gets now (:func:`channel_share` of the duties it sensed last
+        tick)."""
+        got = self._shares.get(node)
+        if got is None:
+            if self.busy[node] <= 0.0:
+                got = 1.0
+            else:
+                got = self._shares[node] = channel_share(self.duty[self.active[self._s_act[node]]])
+        return got
 
     def _column(self, tx: int) -> FloatArray:
         col = self._cols.get(tx)

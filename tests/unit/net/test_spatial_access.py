@@ -71,6 +71,17 @@ def per_src(log: dict[str, list], name: str, after: float = 0.5) -> tuple[int, i
     return len(rows), len(ok), float(np.median(ok)) if ok else math.nan
 
 
+def test_channel_share_is_max_min_fair() -> None:
+    """Light neighbours keep their duty, a saturated neighbourhood shares equally, nobody gets less than
+    the equal share and the shares of a saturated neighbourhood add up to the channel."""
+    assert access.channel_share([]) == 1.0
+    assert access.channel_share([0.1, 0.1]) == pytest.approx(0.8)  # 1 - busy
+    assert access.channel_share([1.0]) == pytest.approx(0.5)  # a saturated neighbour: half each
+    assert access.channel_share([0.9, 0.05]) == pytest.approx(0.475)  # the light one keeps its 5 %
+    assert access.channel_share([0.3] * 3) == pytest.approx(0.25)  # four contenders: a quarter each
+    assert access.channel_share([0.002] * 1000) == pytest.approx(1 / 1001)
+
+
 # ---------------------------------------------------------------------------------- separated cells
 def _two_cells(gap_m: float, cell2_active: bool = True) -> dict[str, tuple[int, int, float]]:
     """Cells of bs1 (at 0) and bs2 (at gap_m), each with two vehicles 5 m from their station sending
