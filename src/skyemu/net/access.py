@@ -13,15 +13,27 @@ network tick, statistically):
   Each overlapping transmission is tested on its own (the strongest one decides), as the emulated medium
   does (``Medium._overlaps``).
 * **Airtime per tick** (:class:`AirtimeModel`, simulated mode): over each network tick every node's
-  offered airtime is summed; its **duty** ``d`` is that airtime over the tick length (clipped to 1). A
-  transmitter's channel is busy for the fraction ``b_s = Σ d_j`` of the nodes ``j`` it senses (its
-  contention neighbourhood), and it gets the max-min fair share of the channel among them
-  (:func:`channel_share`: ``1 - b_s`` while that exceeds every neighbour's duty, else the level ``L`` with
-  ``L + Σ min(d_j, L) = 1``, DCF's equal share of a saturated neighbourhood): its frames take
-  ``airtime / share_s``. A frame ready while a transmitter it senses is on the air starts
-  after the attempt of that transmission on the air (so simultaneous reports of one cell are serialised
-  even at light load; a retry is a new channel access, so it waits one attempt, not the whole exchange).
-  The duty counts airtime when it is used (a frame's exchange, retries included, when it leaves the air).
+  airtime is summed; its **duty** ``d`` is the exponential moving average of that airtime per second
+  (time constant :data:`DUTY_TIME_CONSTANT_S`, 1 s, normalised by the weight of the time seen so far, so
+  the first ticks are not diluted by an assumed idle past; clipped to 1). An average, not the last tick:
+  traffic that comes in bursts (2000 drones reporting at the same instant) would otherwise be applied as
+  a saturated load to the next tick, which is idle in reality; the exact wait for what is on the air is
+  :meth:`AirtimeModel.defer_until`'s business, so the share only has to capture sustained load. Nodes with
+  ``d`` below :data:`DUTY_FLOOR` are no contenders.
+  A transmitter ``s`` senses the contenders ``j`` of its neighbourhood; those that sense each other take
+  turns (their busy time adds up, ``Σ d_j``), those hidden from each other transmit independently
+  (``1 - Π(1 - d_j)``: their busy times overlap, so summing them over-counts: a base station hearing a
+  thousand mutually hidden drones at 0.2 % each is idle 13.5 % of the time, not never). The busy
+  fraction :func:`busy_fraction` interpolates between the two with the :func:`hidden_fraction` ``h`` of
+  the neighbour pairs (duty-weighted, estimated on the :data:`HIDDEN_SAMPLE` heaviest neighbours):
+  ``B = h (1 - Π(1 - d_j)) + (1 - h) min(1, Σ d_j)``. ``s`` gets the max-min fair share of the channel
+  (:func:`channel_share`: ``1 - B(d)`` while that exceeds every neighbour's duty, else the level ``L`` with
+  ``L = 1 - B(min(d_j, L))``; for ``h = 0`` that is ``L + Σ min(d_j, L) = 1``, DCF's equal share of a
+  saturated neighbourhood): its frames take ``airtime / share_s``. A frame ready while a transmitter it
+  senses is on the air starts after the attempt of that transmission on the air (so simultaneous reports
+  of one cell are serialised even at light load; a retry is a new channel access, so it waits one
+  attempt, not the whole exchange). The duty counts airtime when it is used (a frame's exchange, retries
+  included, when it leaves the air).
 * **Hidden terminals**: a node ``k`` that transmits with duty ``d_k`` and mean frame time ``T_k``
   overlaps a frame of length ``T`` from ``s`` with a Poisson expected count
   ``m_k = d_k [s does not sense k] + d_k (T / T_k) [k does not sense s]`` (``k`` already on the air when
@@ -39,6 +51,7 @@ Pure NumPy; imports nothing from skyemu.
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from collections.abc import Callable
 
@@ -50,6 +63,15 @@ IntArray = NDArray[np.int64]
 BoolArray = NDArray[np.bool_]
 
 DEFAULT_CAPTURE_DB = 10.0  #: SINR (dB) a receiver needs to decode a frame overlapped by another one
+#: time constant (s) of the duty's exponential moving average: the load a frame sees is its
+#: neighbourhood's average over about this long, not the last tick's burst (see the module doc)
+DUTY_TIME_CONSTANT_S = 1.0
+#: a node whose average duty is below this is not a contender (10 µs of airtime per s: a thousand such
+#: nodes add 1 % of busy time), so the per-tick sensing is computed only for the nodes that matter
+DUTY_FLOOR = 1e-5
+#: the hidden fraction of a node's neighbourhood is estimated on its (up to) this many heaviest sensed
+#: neighbours (a (H, H) sensing block per node and tick)
+HIDDEN_SAMPLE = 64
 
 
 def channel_domains(freq_hz: ArrayLike) -> IntArray:
@@ -107,22 +129,68 @@ def copy_survives(
     return ~lost
 
 
-def channel_share(sensed_duty: ArrayLike) -> float:
+def busy_fraction(duty: ArrayLike, hidden: float = 0.0) -> float:
+    """Fraction of the time at least one of the sensed neighbours with these duties (D,) is on the air.
+
+    ``hidden`` (0..1) is the duty-weighted fraction of neighbour pairs that do not sense each other: such
+    a pair transmits independently (busy ``1 - Π(1 - d_j)``), a pair that senses each other never overlaps
+    (busy ``Σ d_j``, ≤ 1); the result interpolates linearly between the two (see the module doc)."""
+    d = np.clip(np.asarray(duty, dtype=np.float64).reshape(-1), 0.0, 1.0)
+    if d.size == 0:
+        return 0.0
+    serial = min(1.0, float(d.sum()))
+    if hidden <= 0.0:
+        return serial
+    with np.errstate(divide="ignore"):
+        indep = 1.0 - float(np.exp(np.log1p(-d).sum()))
+    return hidden * indep + (1.0 - hidden) * serial
+
+
+def channel_share(sensed_duty: ArrayLike, hidden: float = 0.0) -> float:
     """Fraction of the channel a transmitter gets among sensed neighbours with these duties (D,): the
-    max-min fair level ``L`` with ``L + Σ min(d_j, L) = 1`` — neighbours asking less than ``L`` keep their
-    duty, the others and this node get ``L`` each (DCF's equal share of a saturated neighbourhood;
-    ``1 - Σ d_j`` when that is larger than every ``d_j``)."""
+    max-min fair level ``L = 1 - B(min(d_j, L))`` with ``B`` the :func:`busy_fraction` (``hidden``: the
+    fraction of neighbour pairs hidden from each other) — neighbours asking less than ``L`` keep their
+    duty, the others get ``L`` each. With ``hidden = 0`` (everybody senses everybody) that is
+    ``L + Σ min(d_j, L) = 1``, DCF's equal share of a saturated neighbourhood (``1 - Σ d_j`` when that is
+    larger than every ``d_j``); mutually hidden neighbours overlap, so they leave more idle time."""
     d = np.sort(np.clip(np.asarray(sensed_duty, dtype=np.float64).reshape(-1), 0.0, 1.0))
     n = d.size
     if n == 0:
         return 1.0
-    kept = np.concatenate([[0.0], np.cumsum(d)])  # the k smallest keep theirs, k = 0..n
-    k = np.arange(n + 1)
-    level = (1.0 - kept) / (n - k + 1.0)
-    lo = np.concatenate([[0.0], d])  # d[k-1]
-    hi = np.concatenate([d, [np.inf]])  # d[k]
-    ok = (level >= lo - 1e-12) & (level <= hi + 1e-12)
-    return float(level[np.argmax(ok)]) if ok.any() else 1.0 / (n + 1.0)
+    free = 1.0 - busy_fraction(d, hidden)
+    if free >= d[-1]:
+        return free  # nobody is held back to the fair level
+    if hidden <= 0.0:  # closed form: the k smallest keep theirs, k = 0..n
+        kept = np.concatenate([[0.0], np.cumsum(d)])
+        k = np.arange(n + 1)
+        level = (1.0 - kept) / (n - k + 1.0)
+        lo = np.concatenate([[0.0], d])  # d[k-1]
+        hi = np.concatenate([d, [np.inf]])  # d[k]
+        ok = (level >= lo - 1e-12) & (level <= hi + 1e-12)
+        return float(level[np.argmax(ok)]) if ok.any() else 1.0 / (n + 1.0)
+    lo_l, hi_l = 0.0, float(d[-1])  # L - (1 - B(min(d, L))) rises with L: bisect
+    for _ in range(60):
+        mid = 0.5 * (lo_l + hi_l)
+        if mid < 1.0 - busy_fraction(np.minimum(d, mid), hidden):
+            lo_l = mid
+        else:
+            hi_l = mid
+    return 0.5 * (lo_l + hi_l)
+
+
+def hidden_fraction(duty: ArrayLike, mutual: ArrayLike) -> float:
+    """Duty-weighted fraction of neighbour pairs that do not sense each other: ``1 - Σ_{j≠k} d_j d_k
+    M_jk / Σ_{j≠k} d_j d_k`` for duties (D,) and ``mutual`` (D, D) bool (``j`` and ``k`` sense each
+    other); 0 with fewer than two neighbours."""
+    d = np.asarray(duty, dtype=np.float64).reshape(-1)
+    if d.size < 2:
+        return 0.0
+    m = np.asarray(mutual, dtype=bool).copy()
+    np.fill_diagonal(m, False)
+    total = float(d.sum()) ** 2 - float((d * d).sum())
+    if total <= 0.0:
+        return 0.0
+    return float(np.clip(1.0 - float(d @ (m.astype(np.float64) @ d)) / total, 0.0, 1.0))
 
 
 def overlap_mean(
@@ -151,7 +219,8 @@ class AirtimeModel:
         rssi_from: ``rssi_from(tx, floor_dbm) -> (K, T)`` RSSI ``[rx, tx]`` at every node from the
             transmitters ``tx`` at the current positions, exact where it reaches ``floor_dbm`` (the lowest
             CCA threshold; :meth:`skyemu.net.linkstate.LinkState.rssi_from`);
-        capture_db: the capture threshold (dB).
+        capture_db: the capture threshold (dB);
+        tau_s: the duty's averaging time constant (s; :data:`DUTY_TIME_CONSTANT_S`; 0: the last tick only).
 
     :meth:`offer` books a transmission's airtime during a tick; :meth:`tick` closes the tick (duty, mean
     frame time, the active transmitters and what everybody senses of them); :meth:`share` and
@@ -165,6 +234,7 @@ class AirtimeModel:
         domains: ArrayLike,
         rssi_from: RssiFrom,
         capture_db: float = DEFAULT_CAPTURE_DB,
+        tau_s: float = DUTY_TIME_CONSTANT_S,
     ) -> None:
         self.cca = np.asarray(cca_dbm, dtype=np.float64)
         self.noise = np.asarray(noise_dbm, dtype=np.float64)
@@ -173,12 +243,16 @@ class AirtimeModel:
         self.rssi_from = rssi_from
         self._floor = float(self.cca.min()) if k else 0.0  #: powers below every CCA threshold do not matter
         self.capture_db = float(capture_db)
+        self.tau_s = float(tau_s)
         self._air = np.zeros(k)  #: airtime offered this tick (s)
         self._frames = np.zeros(k)  #: attempts offered this tick
-        self.duty = np.zeros(k)  #: (K,) airtime fraction of the last tick
-        self.mean_frame_s = np.zeros(k)  #: (K,) mean airtime per attempt in the last tick (s)
-        self.active = np.zeros(0, dtype=np.int64)  #: transmitters of the last tick (A,)
-        self.busy = np.zeros(k)  #: (K,) channel busy fraction each node senses
+        self._air_rate = np.zeros(k)  #: moving average of the airtime per second (s/s, unclipped)
+        self._frame_rate = np.zeros(k)  #: moving average of the attempts per second (1/s)
+        self._weight = 0.0  #: total weight of the ticks seen so far, 1 - exp(-elapsed / tau_s)
+        self.duty = np.zeros(k)  #: (K,) average airtime fraction (moving average over ``tau_s``, ≤ 1)
+        self.mean_frame_s = np.zeros(k)  #: (K,) mean airtime per attempt over the same average (s)
+        self.active = np.zeros(0, dtype=np.int64)  #: contenders: duty ≥ :data:`DUTY_FLOOR` (A,)
+        self.busy = np.zeros(k)  #: (K,) sum of the duties each node senses (≥ its busy fraction)
         self.n_sensed = np.zeros(k, dtype=np.int64)  #: (K,) active transmitters each node senses
         self._r_act = np.zeros((k, 0))  #: (K, A) RSSI [rx, active tx]
         self._s_act = np.zeros((k, 0), dtype=bool)  #: (K, A) rx senses active tx
@@ -204,12 +278,16 @@ class AirtimeModel:
         self._shares.clear()
         if dt <= 0.0:
             return
-        self.duty = np.minimum(self._air / dt, 1.0)
+        w = 1.0 if self.tau_s <= 0.0 else -math.expm1(-dt / self.tau_s)  # weight of this tick
+        self._air_rate += w * (self._air / dt - self._air_rate)
+        self._frame_rate += w * (self._frames / dt - self._frame_rate)
+        self._weight += w * (1.0 - self._weight)
+        self.duty = np.minimum(self._air_rate / self._weight, 1.0)  # the average over the time seen so far
         with np.errstate(divide="ignore", invalid="ignore"):
-            self.mean_frame_s = np.where(self._frames > 0, self._air / np.maximum(self._frames, 1), 0.0)
+            self.mean_frame_s = np.where(self._frame_rate > 0, self._air_rate / self._frame_rate, 0.0)
         self._air[:] = 0.0
         self._frames[:] = 0.0
-        self.active = np.flatnonzero(self.duty > 0).astype(np.int64)
+        self.active = np.flatnonzero(self.duty >= DUTY_FLOOR).astype(np.int64)
         if self.active.size == 0:
             self._r_act = np.zeros((self.k, 0))
             self._s_act = np.zeros((self.k, 0), dtype=bool)
@@ -267,15 +345,29 @@ class AirtimeModel:
             self._on_start[node], self._on_end[node] = np.inf, -np.inf
 
     def share(self, node: int) -> float:
-        """Fraction of the channel ``node`` gets now (:func:`channel_share` of the duties it sensed last
-        tick)."""
+        """Fraction of the channel ``node`` gets now: :func:`channel_share` of the average duties of the
+        contenders it senses, with the :func:`hidden_fraction` of its (up to :data:`HIDDEN_SAMPLE`
+        heaviest) neighbours."""
         got = self._shares.get(node)
         if got is None:
             if self.busy[node] <= 0.0:
                 got = 1.0
             else:
-                got = self._shares[node] = channel_share(self.duty[self.active[self._s_act[node]]])
+                idx = np.flatnonzero(self._s_act[node])  # columns of the sensed contenders
+                d = self.duty[self.active[idx]]
+                got = self._shares[node] = channel_share(d, self._hidden(idx, d))
         return got
+
+    def _hidden(self, idx: IntArray, d: FloatArray) -> float:
+        """:func:`hidden_fraction` among the sensed contenders ``idx`` (columns of the active set) with
+        duties ``d``, on the :data:`HIDDEN_SAMPLE` heaviest."""
+        if idx.size < 2:
+            return 0.0
+        if idx.size > HIDDEN_SAMPLE:
+            top = np.argpartition(-d, HIDDEN_SAMPLE - 1)[:HIDDEN_SAMPLE]
+            idx, d = idx[top], d[top]
+        s = self._s_act[self.active[idx]][:, idx]  # [j, k]: contender j senses contender k
+        return hidden_fraction(d, s & s.T)
 
     def _column(self, tx: int) -> FloatArray:
         col = self._cols.get(tx)
@@ -286,7 +378,7 @@ class AirtimeModel:
 
     def collision_probability(self, tx: int, rx: ArrayLike, frame_s: float) -> FloatArray:
         """Probability (R,) that a frame of ``frame_s`` from ``tx`` is destroyed at each receiver ``rx`` (R,)
-        by a hidden transmission of the last tick's active nodes (see the module docstring)."""
+        by a hidden transmission of the contenders (their average duties; see the module docstring)."""
         rx = np.asarray(rx, dtype=np.int64).reshape(-1)
         a = self.active
         if a.size == 0 or rx.size == 0:

@@ -82,6 +82,61 @@ def test_channel_share_is_max_min_fair() -> None:
     assert access.channel_share([0.002] * 1000) == pytest.approx(1 / 1001)
 
 
+def test_mutually_hidden_neighbours_overlap_instead_of_adding_up() -> None:
+    """Neighbours that sense each other take turns (their duties add), neighbours hidden from each other
+    transmit independently (busy ``1 - Π(1 - d)``): a station hearing a thousand mutually hidden drones
+    at 0.2 % each is idle 13.5 % of the time, not 0 %, and keeps that share."""
+    assert access.busy_fraction([0.5, 0.5]) == pytest.approx(1.0)
+    assert access.busy_fraction([0.5, 0.5], hidden=1.0) == pytest.approx(0.75)
+    assert access.busy_fraction([0.5, 0.5], hidden=0.5) == pytest.approx(0.875)
+    assert access.channel_share([1.0, 1.0], hidden=1.0) == pytest.approx((3 - math.sqrt(5)) / 2)  # L = (1-L)²
+    assert access.channel_share([0.002] * 1000, hidden=1.0) == pytest.approx(0.998**1000)
+    assert access.channel_share([0.3] * 3, hidden=0.0) == pytest.approx(0.25)  # hidden = 0: unchanged
+    mutual = np.ones((4, 4), dtype=bool)
+    assert access.hidden_fraction([0.1] * 4, mutual) == 0.0
+    assert access.hidden_fraction([0.1] * 4, ~mutual) == 1.0
+    mutual[0, 1:] = mutual[1:, 0] = False  # node 0 hidden from the other three: 6 of 12 ordered pairs
+    assert access.hidden_fraction([0.1] * 4, mutual) == pytest.approx(0.5)
+
+
+def _star(n: int, tau_s: float) -> access.AirtimeModel:
+    """Node 0 (a station, CCA -90 dBm) hears n drones at -60 dBm; the drones (CCA -70 dBm) hear each other
+    at -80 dBm: mutually hidden."""
+    k = n + 1
+    rssi = np.full((k, k), -80.0)  # [rx, tx]
+    rssi[0, :] = rssi[:, 0] = -60.0
+    cca = np.full(k, -70.0)
+    cca[0] = -90.0
+    return access.AirtimeModel(cca, np.full(k, -95.0), np.zeros(k, dtype=np.int64),
+                               lambda tx, floor: rssi[:, tx], tau_s=tau_s)  # fmt: skip
+
+
+def test_a_burst_of_reports_does_not_starve_the_next_tick() -> None:
+    """A thousand drones report at once (0.3 ms each, one 0.2 s tick, once every 5 s): the duty the next
+    tick sees is their average load (moving average over ``tau_s``), so the station keeps most of the
+    channel; the last tick's burst alone (``tau_s = 0``) summed over them would leave it 1/1001."""
+    shares = {}
+    for tau in (access.DUTY_TIME_CONSTANT_S, 0.0):
+        acc = _star(1000, tau)
+        for period in range(3):  # reports at 0, 5, 10 s; the share is read right after the last burst
+            t0 = 5.0 * period
+            for v in range(1, 1001):
+                acc.offer(v, 3e-4, 1)
+            for j in range(25):
+                acc.tick(t0 + 0.2 * (j + 1))
+                if period == 2 and j == 0:
+                    shares[tau] = acc.share(0)
+                    d = acc.duty[1:]
+                    assert acc.busy[0] == pytest.approx(d.sum())
+                    assert acc.share(0) == pytest.approx(access.channel_share(d, hidden=1.0))
+        fast = 1.0 if tau == 0 else -math.expm1(-0.2 / tau)  # the burst tick's weight in the average
+        assert acc.duty[1] == pytest.approx(fast * 1.5e-3 * math.exp(-4.8 / tau) if tau else 0.0, rel=0.02)
+        assert shares[tau] == pytest.approx((1 - fast * 1.5e-3) ** 1000, rel=0.02)  # hidden: they overlap
+    assert shares[access.DUTY_TIME_CONSTANT_S] > 0.7
+    assert shares[0.0] < 0.25
+    assert access.channel_share(np.full(1000, 1.5e-3)) == pytest.approx(1 / 1001)  # summed: starved
+
+
 # ---------------------------------------------------------------------------------- separated cells
 def _two_cells(gap_m: float, cell2_active: bool = True) -> dict[str, tuple[int, int, float]]:
     """Cells of bs1 (at 0) and bs2 (at gap_m), each with two vehicles 5 m from their station sending
