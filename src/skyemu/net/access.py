@@ -14,8 +14,8 @@ network tick, statistically):
   does (``Medium._overlaps``).
 * **Airtime per tick** (:class:`AirtimeModel`, simulated mode): over each network tick every node's
   airtime is summed; its **duty** ``d`` is the exponential moving average of that airtime per second
-  (time constant :data:`DUTY_TIME_CONSTANT_S`, 1 s, normalised by the weight of the time seen so far, so
-  the first ticks are not diluted by an assumed idle past; clipped to 1). An average, not the last tick:
+  (time constant :data:`DUTY_TIME_CONSTANT_S`, 1 s, from an idle channel at the start of the run;
+  clipped to 1). An average, not the last tick:
   traffic that comes in bursts (2000 drones reporting at the same instant) would otherwise be applied as
   a saturated load to the next tick, which is idle in reality; the exact wait for what is on the air is
   :meth:`AirtimeModel.defer_until`'s business, so the share only has to capture sustained load. Nodes with
@@ -248,7 +248,6 @@ class AirtimeModel:
         self._frames = np.zeros(k)  #: attempts offered this tick
         self._air_rate = np.zeros(k)  #: moving average of the airtime per second (s/s, unclipped)
         self._frame_rate = np.zeros(k)  #: moving average of the attempts per second (1/s)
-        self._weight = 0.0  #: total weight of the ticks seen so far, 1 - exp(-elapsed / tau_s)
         self.duty = np.zeros(k)  #: (K,) average airtime fraction (moving average over ``tau_s``, ≤ 1)
         self.mean_frame_s = np.zeros(k)  #: (K,) mean airtime per attempt over the same average (s)
         self.active = np.zeros(0, dtype=np.int64)  #: contenders: duty ≥ :data:`DUTY_FLOOR` (A,)
@@ -281,8 +280,7 @@ class AirtimeModel:
         w = 1.0 if self.tau_s <= 0.0 else -math.expm1(-dt / self.tau_s)  # weight of this tick
         self._air_rate += w * (self._air / dt - self._air_rate)
         self._frame_rate += w * (self._frames / dt - self._frame_rate)
-        self._weight += w * (1.0 - self._weight)
-        self.duty = np.minimum(self._air_rate / self._weight, 1.0)  # the average over the time seen so far
+        self.duty = np.minimum(self._air_rate, 1.0)  # the channel was idle before the run
         with np.errstate(divide="ignore", invalid="ignore"):
             self.mean_frame_s = np.where(self._frame_rate > 0, self._air_rate / self._frame_rate, 0.0)
         self._air[:] = 0.0
@@ -323,10 +321,15 @@ class AirtimeModel:
         ends = np.minimum(st + np.floor((t - st) / att + 1.0) * att, self._on_end[on])
         return max(t, float(ends.max()))
 
-    def transmit(self, node: int, start: float, end: float, attempts: int = 1) -> None:
-        """Schedule ``node``'s next exchange (``attempts`` attempts) on ``[start, end)`` (s)."""
+    def transmit(
+        self, node: int, start: float, end: float, attempts: int = 1, air_s: float | None = None
+    ) -> None:
+        """Schedule ``node``'s next exchange (``attempts`` attempts) on ``[start, end)`` (s), of which it is
+        on the air for the last ``air_s`` (s; default all of it): the rest of the interval is the wait for
+        its share of the channel (:meth:`share`), during which it occupies nobody's channel."""
+        air = end - start if air_s is None else min(max(float(air_s), 0.0), end - start)
         q = self._sched[node]
-        q.append((start, end, (end - start) / max(attempts, 1)))
+        q.append((end - air, end, air / max(attempts, 1)))
         if len(q) == 1:
             self._head(node)
 

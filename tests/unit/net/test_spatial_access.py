@@ -137,17 +137,37 @@ def test_a_burst_of_reports_does_not_starve_the_next_tick() -> None:
     assert access.channel_share(np.full(1000, 1.5e-3)) == pytest.approx(1 / 1001)  # summed: starved
 
 
+def test_waiting_for_a_share_occupies_nobody_else_s_channel() -> None:
+    """An exchange stretched by a small channel share (1 ms of airtime over 1 s) is on the air only for its
+    last millisecond: a neighbour that senses it defers only then, to the end of the attempt on the air."""
+    acc = _star(2, access.DUTY_TIME_CONSTANT_S)
+    acc.tick(0.0)
+    acc.tick(0.2)  # the station (0) senses drone 1
+    acc.transmit(1, 0.2, 1.2, attempts=2, air_s=1e-3)
+    assert acc.defer_until(0, 0.5) == 0.5  # drone 1 is still waiting for its share
+    assert acc.defer_until(0, 1.1992) == pytest.approx(1.1995)  # its first attempt on the air
+    assert acc.defer_until(0, 1.1997) == pytest.approx(1.2)
+    assert acc.defer_until(2, 1.1997) == 1.1997  # drone 2 does not sense drone 1
+    acc.release(1)
+    assert acc.defer_until(0, 1.1997) == 1.1997
+
+
 # ---------------------------------------------------------------------------------- separated cells
+COUNT_FROM, COUNT_TO = 2.0, 3.5  #: counted sends (s): after the 1 s duty average has seen the load
+
+
 def _two_cells(gap_m: float, cell2_active: bool = True) -> dict[str, tuple[int, int, float]]:
     """Cells of bs1 (at 0) and bs2 (at gap_m), each with two vehicles 5 m from their station sending
-    1000-byte uplinks every 1 ms (a third of the channel each)."""
+    1000-byte uplinks every 1 ms (a third of the channel each); the sends from ``COUNT_FROM`` count."""
     stations = np.array([[0.0, 0.0, 10.0], [gap_m, 0.0, 10.0]])
     pos = np.array([[-5.0, 0, 10], [5.0, 0, 10], [gap_m - 5, 0, 10], [gap_m + 5, 0, 10]])
     net = make_net(pos, stations, queue_limit=50)
     rng = np.random.default_rng(7)
-    sends = [e for v in (0, 1, 2, 3) if v < 2 or cell2_active for e in periodic(v, GATEWAY, 1e-3, 2.0, rng)]
-    log = drive(net, pos, sends, 2.5)
-    return {f"v{i}": per_src(log, f"v{i}") for i in range(4)}
+    sends = [
+        e for v in (0, 1, 2, 3) if v < 2 or cell2_active for e in periodic(v, GATEWAY, 1e-3, COUNT_TO, rng)
+    ]
+    log = drive(net, pos, sends, COUNT_TO + 0.5)
+    return {f"v{i}": per_src(log, f"v{i}", after=COUNT_FROM) for i in range(4)}
 
 
 def test_two_separated_cells_have_independent_throughput_and_delay() -> None:
@@ -165,7 +185,7 @@ def test_two_separated_cells_have_independent_throughput_and_delay() -> None:
     offered = sum(together[v][0] for v in together)
     assert cap < 0.85 * offered  # one channel cannot carry 4 x 1/3 of its airtime: queues fill, drops
     one = attempt_times_s("g", 1000, 54.0, False)[0] + contention("g", 7)[0][0] / 2 * contention("g", 7)[1]
-    assert cap / 1.5 == pytest.approx(1.0 / one, rel=0.1)  # ... about one channel of it (1.5 s counted)
+    assert cap / (COUNT_TO - COUNT_FROM) == pytest.approx(1.0 / one, rel=0.1)  # ... about one channel of it
     assert min(together[v][2] for v in together) > 5 * max(apart[v][2] for v in apart)
 
 
@@ -249,12 +269,13 @@ def test_an_out_of_range_node_retrying_burdens_only_its_neighbourhood() -> None:
     far, net = _cell_delay([3000.0, 0.0, 10.0])  # nobody senses it
     assert sum(r == "" for r, s in zip(net.message_log()["lost_reason"], net.message_log()["src"],
                                        strict=True) if s == "v0") == 950  # fmt: skip
-    assert net.access.duty[1] > 0.9  # it keeps its own channel busy, retrying into the void ...
+    # it keeps its own channel busy, retrying into the void (the 1 s average from an idle start, 1.9 s):
+    assert net.access.duty[1] == pytest.approx(-math.expm1(-1.9 / access.DUTY_TIME_CONSTANT_S), abs=0.05)
     acc = net.access
     assert acc.busy[0] == 0.0 and acc.busy[3] == pytest.approx(acc.duty[0])  # v0, bs1 do not sense it
     assert far == pytest.approx(quiet, rel=0.05)
     near, net = _cell_delay([10.0, 30.0, 10.0])  # the same node 30 m from v0: v0 defers to it
-    assert net.access.busy[0] > 0.9
+    assert net.access.busy[0] == pytest.approx(net.access.duty[1])  # v0 senses its whole duty
     assert near > 1.5 * quiet
 
 
@@ -362,7 +383,7 @@ def test_hidden_terminal_loss_agrees_with_the_emulated_medium() -> None:
     net = make_net(pos, radio=radio, retry_limit=1, backoff="none")
     sends = [(0.1 + k * period, 0, 1) for k in range(n)] + [(0.1 + t, 2, 1) for t in t_c]
     log = drive(net, pos, sends, 0.2 + n * period)
-    sa, oa, _ = per_src(log, "v0", after=0.0)
+    sa, oa, _ = per_src(log, "v0", after=2.1)  # once the 1 s duty average has seen C's load
     sim_loss = 1 - oa / sa
     assert emu_loss == pytest.approx(0.2, abs=0.03)
     assert sim_loss == pytest.approx(emu_loss, abs=0.03)

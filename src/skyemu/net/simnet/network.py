@@ -391,7 +391,7 @@ class SimNetwork(Transport):
         busy = busy / acc.share(tx)  # the sensed neighbours' share of the channel defers this node
         delay = np.full(len(per), busy)
         self._busy[tx] = start + busy
-        acc.transmit(tx, start, start + busy, attempts)
+        acc.transmit(tx, start, start + busy, attempts, air)  # on the air for the last `air` of it
         self._pending[tx] += 1
         self._at(start + busy, self._release, tx, air, attempts)
         if broadcast:
