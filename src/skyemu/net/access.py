@@ -29,7 +29,8 @@ network tick, statistically):
   ``B = h (1 - Π(1 - d_j)) + (1 - h) min(1, Σ d_j)``. ``s`` gets the max-min fair share of the channel
   (:func:`channel_share`: ``1 - B(d)`` while that exceeds every neighbour's duty, else the level ``L`` with
   ``L = 1 - B(min(d_j, L))``; for ``h = 0`` that is ``L + Σ min(d_j, L) = 1``, DCF's equal share of a
-  saturated neighbourhood): its frames take ``airtime / share_s``. A frame ready while a transmitter it
+  saturated neighbourhood): its frames take ``airtime / share_s``, on the air for their airtime at the end
+  of that interval (the wait before it occupies nobody's channel). A frame ready while a transmitter it
   senses is on the air starts after the attempt of that transmission on the air (so simultaneous reports
   of one cell are serialised even at light load; a retry is a new channel access, so it waits one
   attempt, not the whole exchange). The duty counts airtime when it is used (a frame's exchange, retries
