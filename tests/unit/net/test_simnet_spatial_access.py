@@ -357,6 +357,29 @@ def test_capture_decision_is_the_emulated_mediums(c_at_b: float) -> None:
     assert (2 in received) == bool(access.copy_survives(c_at_b, -50.0, -95.0, 10.0, True))
 
 
+def test_the_medium_tests_capture_against_the_receivers_own_noise_floor() -> None:
+    """Per-node noise floors (as the backend passes them from the radios): with A at -60 dBm and a hidden C
+    far below A at B, A's copy survives when B's noise is -95 dBm (SINR 35 dB) and is lost when B is deaf
+    (-65 dBm noise: SINR < 10 dB), as :func:`access.copy_survives` says for each floor."""
+    out = []
+    for noise_b in (-95.0, -65.0):
+        cca = np.zeros((3, 3), dtype=bool)
+        cca[0, 1] = cca[1, 0] = cca[2, 1] = cca[1, 2] = True
+        rssi = np.full((3, 3), -60.0)
+        rssi[2, 1] = -80.0
+        noise = [-95.0, noise_b, -95.0]
+        cfg = MediumConfig(timing=MacTiming(backoff="none", retry_limit=1), capture_db=10.0, noise_dbm=noise)
+        lt = LinkTable(3, rate_mbit_s=54.0)
+        lt.update(cca=cca, rssi_dbm=rssi)
+        m = Medium([-1] * 3, MACS, lt, cfg)
+        m.on_frame(0, _frame(1, 0), now=0.0)
+        m.on_frame(2, _frame(1, 2), now=50e-6)
+        received = {src for _, dst, f in m.pop_due(1.0) for src in (MACS.index(f[6:12]),) if dst == 1}
+        assert (0 in received) == bool(access.copy_survives(-60.0, -80.0, noise_b, 10.0, True))
+        out.append(0 in received)
+    assert out == [True, False]
+
+
 def test_hidden_terminal_loss_agrees_with_the_emulated_medium() -> None:
     """The same geometry (through the shared link state and sensing rule) and offered load — A sends to B
     every 10 frame times, C at random times (Poisson, same rate), single attempts, no backoff — loses the

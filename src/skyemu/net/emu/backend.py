@@ -55,6 +55,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from skyemu.net.access import channel_domains
 from skyemu.net.emu.links import LinkTable
 from skyemu.net.emu.mac import MacTiming
 from skyemu.net.emu.manifest import Run
@@ -243,11 +244,17 @@ class EmuBackend:
         )
         self.update_links(self.sim.state.all_pos_w())
         seed = self.sim.seed_sequence("medium")
+        k = len(self.names)
         mcfg = MediumConfig(
             timing=self.timing,
             queue_limit=self.cfg.mac.queueLimit,
             seed=int(seed.generate_state(1)[0]),
             capture=self._capture_spec(),
+            # the simulated network's rule (skyemu.net.access): same capture threshold, each receiver's
+            # noise floor, nodes on different carriers never interfere
+            capture_db=self.cfg.mac.captureThreshold,
+            noise_dbm=[float(x) for x in np.broadcast_to(self.radio.noise_dbm, (k,))],
+            domains=[int(x) for x in channel_domains(np.broadcast_to(self.radio.freq_hz, (k,)))],
         )
         self.medium = Medium(self.fleet.tap_fds, self.fleet.macs, self.links, mcfg).start(medium_mode, m)
         self.transport = UdpTransport(

@@ -75,7 +75,7 @@ class MediumConfig:
         domains: channel of each node (default: one for all): nodes on different channels never sense,
             hear or disturb each other.
         capture_db: SINR a receiver needs to decode a frame overlapped by another transmission (dB).
-        noise_dbm: noise floor of the SINR test (dBm).
+        noise_dbm: noise floor of the SINR test (dBm): one for all nodes or one per node (the receiver's).
         broadcast_rate_mbit_s: rate for broadcast airtime (default: the lowest ``rate_mbit_s`` from the
             sender to a node that hears it).
         seed: RNG seed.
@@ -107,7 +107,7 @@ class MediumConfig:
     counters_flush_s: float = 0.1
     rt_priority: int = 10
     capture_db: float = 10.0
-    noise_dbm: float = -95.0
+    noise_dbm: float | Sequence[float] = -95.0
 
     def __post_init__(self) -> None:
         if self.queue_limit < 1 or not self.queue_airtime_us > 0 or not self.quantum_us > 0:
@@ -197,7 +197,8 @@ class Medium:
         self._bc_rate: list[float] = []
         t = self.timing
         self._access_us = t.difs_us + (t.cw_min * t.slot_us / 2 if t.backoff != "none" else 0.0)
-        self._noise_mw = 10 ** (cfg.noise_dbm / 10)
+        noise = np.broadcast_to(np.asarray(cfg.noise_dbm, dtype=np.float64), (n,))
+        self._noise_mw = [float(x) for x in 10.0 ** (noise / 10.0)]  #: per receiver (mW)
         self.refresh_links()
 
     # -- randomness and link state ------------------------------------------------------------------------
@@ -452,12 +453,16 @@ class Medium:
                 if k == s or dom[k] != dom[s]:
                     continue
                 for r, cell in kcells.items():  # k's copies hit by s (if r senses s at all)
-                    if cell[0] and (r == s or (cca(s, r) and _sinr_db(rssi(k, r), rssi(s, r), noise) < cap)):
+                    if cell[0] and (
+                        r == s or (cca(s, r) and _sinr_db(rssi(k, r), rssi(s, r), noise[r]) < cap)
+                    ):
                         cell[0] = False
                         self.collisions += 1
                         self._count(k, r)[_COLL] += 1
                 for r, cell in cells.items():  # s's copies hit by k
-                    if cell[0] and (r == k or (cca(k, r) and _sinr_db(rssi(s, r), rssi(k, r), noise) < cap)):
+                    if cell[0] and (
+                        r == k or (cca(k, r) and _sinr_db(rssi(s, r), rssi(k, r), noise[r]) < cap)
+                    ):
                         cell[0] = False
                         self.collisions += 1
                         self._count(s, r)[_COLL] += 1
