@@ -199,145 +199,186 @@ def cascade(
         mem: (N, N_MEM) controller memory (integrators, previous rates and set-points; updated in place).
         out_thrust: (N, MAX_ROTORS) per-rotor thrust set-points, N (written).
     """
-    n = pos.shape[0]
+    for i in range(pos.shape[0]):
+        _cascade_one(P, K, g, dt, pos, quat, vel, omega_b, target, payload, armed, mem, out_thrust, i)
+
+
+@nb.njit(cache=True, parallel=True)
+def cascade_par(
+    P: np.ndarray,
+    K: np.ndarray,
+    g: float,
+    dt: float,
+    pos: np.ndarray,
+    quat: np.ndarray,
+    vel: np.ndarray,
+    omega_b: np.ndarray,
+    target: np.ndarray,
+    payload: np.ndarray,
+    armed: np.ndarray,
+    mem: np.ndarray,
+    out_thrust: np.ndarray,
+) -> None:
+    """:func:`cascade` with the drones spread over all cores (numba ``prange``; same results)."""
+    for i in nb.prange(pos.shape[0]):
+        _cascade_one(P, K, g, dt, pos, quat, vel, omega_b, target, payload, armed, mem, out_thrust, i)
+
+
+@nb.njit(cache=True, inline="always")
+def _cascade_one(
+    P: np.ndarray,
+    K: np.ndarray,
+    g: float,
+    dt: float,
+    pos: np.ndarray,
+    quat: np.ndarray,
+    vel: np.ndarray,
+    omega_b: np.ndarray,
+    target: np.ndarray,
+    payload: np.ndarray,
+    armed: np.ndarray,
+    mem: np.ndarray,
+    out_thrust: np.ndarray,
+    i: int,
+) -> None:
+    """:func:`cascade` for drone ``i``."""
     has_acc = target.shape[1] >= 10
-    for i in range(n):
-        if not armed[i]:
-            for k in range(out_thrust.shape[1]):
-                out_thrust[i, k] = 0.0
-            for k in range(N_MEM):
-                mem[i, k] = 0.0
-            continue
-        if mem[i, M_INIT] == 0.0:  # (re-)armed: derive and cache the gains, start the memories
-            gv = gains_for(P, i, K, dt)
-            for k in range(N_GAIN_VALUES - 1):
-                mem[i, M_GAINS + k] = gv[k]
-            mem[i, M_GAINS + N_GAIN_VALUES - 1] = math.tan(P[i, MAX_TILT])
-            mem[i, M_WPREV] = omega_b[i, 0]
-            mem[i, M_WPREV + 1] = omega_b[i, 1]
-            mem[i, M_WPREV + 2] = omega_b[i, 2]
-            mem[i, M_YAWPREV] = target[i, 6]
-            mem[i, M_ZFF] = 0.0
-            mem[i, M_ZFF + 1] = 0.0
-            mem[i, M_ZFF + 2] = 1.0
-            mem[i, M_INIT] = 1.0
-        G0 = M_GAINS
-        kpr, kdr, kir = mem[i, G0], mem[i, G0 + 1], mem[i, G0 + 2]
-        kpy, kdy, kiy = mem[i, G0 + 3], mem[i, G0 + 4], mem[i, G0 + 5]
-        k_att, k_att_y, k_v, ki_v, k_p = (
-            mem[i, G0 + 6],
-            mem[i, G0 + 7],
-            mem[i, G0 + 8],
-            mem[i, G0 + 9],
-            mem[i, G0 + 10],
-        )
-        k_vz, ki_vz, k_pz, wmax = mem[i, G0 + 11], mem[i, G0 + 12], mem[i, G0 + 13], mem[i, G0 + 14]
-        al, alz, tan_tilt = mem[i, G0 + 15], mem[i, G0 + 16], mem[i, G0 + 17]
-        m = P[i, MASS] + payload[i]
-        tmax = THRUST_HEADROOM * P[i, MAX_THRUST]
-        # ---- position -> velocity set-point
-        tz = min(target[i, 2], P[i, CEILING])
-        ex, ey, ez = target[i, 0] - pos[i, 0], target[i, 1] - pos[i, 1], tz - pos[i, 2]
-        # feed-forward fades out while far from the target: a lagging drone pursues it directly instead of
-        # flying the target's path behind it (and spending its tilt budget on the target's acceleration)
-        e2 = (ex * ex + ey * ey + ez * ez) / (FF_RADIUS * FF_RADIUS)
-        sff = 1.0 / (1.0 + e2 * e2)
-        afx = sff * target[i, 7] if has_acc else 0.0
-        afy = sff * target[i, 8] if has_acc else 0.0
-        afz = sff * target[i, 9] if has_acc else 0.0
-        a_h = K[BRAKE_FRACTION] * g * tan_tilt
-        d = math.sqrt(ex * ex + ey * ey)
-        vmag = _sqrt_law(d, k_p, a_h)
-        scale = vmag / d if d > 1e-9 else 0.0
-        vx = scale * ex + sff * target[i, 3]
-        vy = scale * ey + sff * target[i, 4]
-        if ez >= 0.0:
-            vz = k_pz * ez
-        else:  # descending: brake within what the thrust margin delivers
-            a_dec = K[BRAKE_FRACTION] * max(tmax / m - g, 0.05 * g)
-            vz = -_sqrt_law(-ez, k_pz, a_dec)
-        vz += sff * target[i, 5]
-        vmax = P[i, MAX_SPEED]
-        vh = math.sqrt(vx * vx + vy * vy)
-        if vh > vmax:
-            vx *= vmax / vh
-            vy *= vmax / vh
-        vz = min(max(vz, -P[i, MAX_DESCENT]), P[i, MAX_CLIMB])
-        vz = min(vz, k_pz * (P[i, CEILING] - pos[i, 2]))  # never climb through the ceiling
-        # ---- velocity -> acceleration (PID: P on error, I with anti-windup, feed-forward acceleration)
-        dvx, dvy, dvz = vx - vel[i, 0], vy - vel[i, 1], vz - vel[i, 2]
-        ax = afx + k_v * dvx + mem[i, M_VI]
-        ay = afy + k_v * dvy + mem[i, M_VI + 1]
-        az = afz + k_vz * dvz + mem[i, M_VI + 2]
-        # thrust vector in world frame, N (gravity and still-air drag feed-forward)
-        sp = math.sqrt(vel[i, 0] ** 2 + vel[i, 1] ** 2 + vel[i, 2] ** 2)
-        nr = P[i, N_ROT]
-        wsum = nr * math.sqrt(m * g / (nr * P[i, KF]))
-        drh = P[i, DRAG_LIN] + P[i, DRAG_QUAD] * sp + P[i, ROTOR_DRAG] * wsum
-        drz = P[i, DRAG_LIN] + P[i, DRAG_QUAD_Z] * sp + P[i, ROTOR_DRAG_Z] * wsum
-        fx = m * ax + drh * vel[i, 0]
-        fy = m * ay + drh * vel[i, 1]
-        fz = m * (az + g) + drz * vel[i, 2]
-        fz_cl = min(max(fz, 0.1 * m * g), tmax)
-        fh = math.sqrt(fx * fx + fy * fy)
-        fh_max = min(fz_cl * tan_tilt, math.sqrt(max(tmax * tmax - fz_cl * fz_cl, 0.0)))
-        sat_z = fz != fz_cl
-        sat_h = fh > fh_max
-        if sat_h:
-            fx *= fh_max / fh
-            fy *= fh_max / fh
-        fz = fz_cl
-        lim_h = g * tan_tilt  # the integrator may use the whole tilt budget (steady wind)
-        lim_z = 0.6 * g
-        mem[i, M_VI] = _integrate(mem[i, M_VI], ki_v * dvx, dt, sat_h, lim_h)
-        mem[i, M_VI + 1] = _integrate(mem[i, M_VI + 1], ki_v * dvy, dt, sat_h, lim_h)
-        mem[i, M_VI + 2] = _integrate(mem[i, M_VI + 2], ki_vz * dvz, dt, sat_z, lim_z)
-        # ---- desired attitude from thrust direction and yaw
-        fn = math.sqrt(fx * fx + fy * fy + fz * fz)
-        zdx, zdy, zdz = fx / fn, fy / fn, fz / fn
-        yaw_t = target[i, 6]
-        cy, sy = math.cos(yaw_t), math.sin(yaw_t)
-        # y_d = z_d × x_c, x_c = (cos ψ, sin ψ, 0)
-        ydx, ydy, ydz = -zdz * sy, zdz * cy, zdx * sy - zdy * cy
-        yn = math.sqrt(ydx * ydx + ydy * ydy + ydz * ydz)
-        ydx, ydy, ydz = ydx / yn, ydy / yn, ydz / yn
-        xdx, xdy, xdz = ydy * zdz - ydz * zdy, ydz * zdx - ydx * zdz, ydx * zdy - ydy * zdx
-        # current rotation matrix (columns = body axes in world)
-        r00, r01, r02, r10, r11, r12, r20, r21, r22 = quat_to_matrix(quat, i)
-        # M = R_dᵀ R ; e_R = ½ vee(M − Mᵀ)
-        m01 = xdx * r01 + xdy * r11 + xdz * r21
-        m10 = ydx * r00 + ydy * r10 + ydz * r20
-        m02 = xdx * r02 + xdy * r12 + xdz * r22
-        m20 = zdx * r00 + zdy * r10 + zdz * r20
-        m12 = ydx * r02 + ydy * r12 + ydz * r22
-        m21 = zdx * r01 + zdy * r11 + zdz * r21
-        erx = 0.5 * (m21 - m12)
-        ery = 0.5 * (m02 - m20)
-        erz = 0.5 * (m10 - m01)
-        # ---- angular-rate feed-forward: rotation of the feed-forward thrust axis, and the target yaw rate
-        ffx, ffy, ffz = afx, afy, afz + g
-        ffn = math.sqrt(ffx * ffx + ffy * ffy + ffz * ffz)
-        ffx, ffy, ffz = ffx / ffn, ffy / ffn, ffz / ffn
-        px, py, pz = mem[i, M_ZFF], mem[i, M_ZFF + 1], mem[i, M_ZFF + 2]
-        wfx = (py * ffz - pz * ffy) / dt  # world angular rate of the thrust axis, rad/s
-        wfy = (pz * ffx - px * ffz) / dt
-        wfz = (px * ffy - py * ffx) / dt
-        mem[i, M_ZFF], mem[i, M_ZFF + 1], mem[i, M_ZFF + 2] = ffx, ffy, ffz
-        dyaw = (yaw_t - mem[i, M_YAWPREV] + math.pi) % (2.0 * math.pi) - math.pi
-        mem[i, M_YAWPREV] = yaw_t
-        wfz += dyaw / dt
-        # ---- attitude -> body-rate set-point (P + feed-forward in the body frame)
-        bfx = r00 * wfx + r10 * wfy + r20 * wfz
-        bfy = r01 * wfx + r11 * wfy + r21 * wfz
-        bfz = r02 * wfx + r12 * wfy + r22 * wfz
-        # square-root law: large errors are corrected at rates the torque authority can stop
-        wx = min(max(-math.copysign(_sqrt_law(abs(erx), k_att, 0.5 * al), erx) + bfx, -wmax), wmax)
-        wy = min(max(-math.copysign(_sqrt_law(abs(ery), k_att, 0.5 * al), ery) + bfy, -wmax), wmax)
-        wz = -math.copysign(_sqrt_law(abs(erz), k_att_y, 0.5 * alz), erz) + bfz
-        wz = min(max(wz, -P[i, MAX_YAW_RATE]), P[i, MAX_YAW_RATE])
-        # collective thrust = projection of the thrust vector on the current body z axis
-        tc = max(fx * r02 + fy * r12 + fz * r22, 0.0)
-        rate_loop(P, i, dt, tc, wx, wy, wz, kpr, kdr, kir, kpy, kdy, kiy, omega_b, mem, out_thrust)
+    if not armed[i]:
+        for k in range(out_thrust.shape[1]):
+            out_thrust[i, k] = 0.0
+        for k in range(N_MEM):
+            mem[i, k] = 0.0
+        return
+    if mem[i, M_INIT] == 0.0:  # (re-)armed: derive and cache the gains, start the memories
+        gv = gains_for(P, i, K, dt)
+        for k in range(N_GAIN_VALUES - 1):
+            mem[i, M_GAINS + k] = gv[k]
+        mem[i, M_GAINS + N_GAIN_VALUES - 1] = math.tan(P[i, MAX_TILT])
+        mem[i, M_WPREV] = omega_b[i, 0]
+        mem[i, M_WPREV + 1] = omega_b[i, 1]
+        mem[i, M_WPREV + 2] = omega_b[i, 2]
+        mem[i, M_YAWPREV] = target[i, 6]
+        mem[i, M_ZFF] = 0.0
+        mem[i, M_ZFF + 1] = 0.0
+        mem[i, M_ZFF + 2] = 1.0
+        mem[i, M_INIT] = 1.0
+    G0 = M_GAINS
+    kpr, kdr, kir = mem[i, G0], mem[i, G0 + 1], mem[i, G0 + 2]
+    kpy, kdy, kiy = mem[i, G0 + 3], mem[i, G0 + 4], mem[i, G0 + 5]
+    k_att, k_att_y, k_v, ki_v, k_p = (
+        mem[i, G0 + 6],
+        mem[i, G0 + 7],
+        mem[i, G0 + 8],
+        mem[i, G0 + 9],
+        mem[i, G0 + 10],
+    )
+    k_vz, ki_vz, k_pz, wmax = mem[i, G0 + 11], mem[i, G0 + 12], mem[i, G0 + 13], mem[i, G0 + 14]
+    al, alz, tan_tilt = mem[i, G0 + 15], mem[i, G0 + 16], mem[i, G0 + 17]
+    m = P[i, MASS] + payload[i]
+    tmax = THRUST_HEADROOM * P[i, MAX_THRUST]
+    # ---- position -> velocity set-point
+    tz = min(target[i, 2], P[i, CEILING])
+    ex, ey, ez = target[i, 0] - pos[i, 0], target[i, 1] - pos[i, 1], tz - pos[i, 2]
+    # feed-forward fades out while far from the target: a lagging drone pursues it directly instead of
+    # flying the target's path behind it (and spending its tilt budget on the target's acceleration)
+    e2 = (ex * ex + ey * ey + ez * ez) / (FF_RADIUS * FF_RADIUS)
+    sff = 1.0 / (1.0 + e2 * e2)
+    afx = sff * target[i, 7] if has_acc else 0.0
+    afy = sff * target[i, 8] if has_acc else 0.0
+    afz = sff * target[i, 9] if has_acc else 0.0
+    a_h = K[BRAKE_FRACTION] * g * tan_tilt
+    d = math.sqrt(ex * ex + ey * ey)
+    vmag = _sqrt_law(d, k_p, a_h)
+    scale = vmag / d if d > 1e-9 else 0.0
+    vx = scale * ex + sff * target[i, 3]
+    vy = scale * ey + sff * target[i, 4]
+    if ez >= 0.0:
+        vz = k_pz * ez
+    else:  # descending: brake within what the thrust margin delivers
+        a_dec = K[BRAKE_FRACTION] * max(tmax / m - g, 0.05 * g)
+        vz = -_sqrt_law(-ez, k_pz, a_dec)
+    vz += sff * target[i, 5]
+    vmax = P[i, MAX_SPEED]
+    vh = math.sqrt(vx * vx + vy * vy)
+    if vh > vmax:
+        vx *= vmax / vh
+        vy *= vmax / vh
+    vz = min(max(vz, -P[i, MAX_DESCENT]), P[i, MAX_CLIMB])
+    vz = min(vz, k_pz * (P[i, CEILING] - pos[i, 2]))  # never climb through the ceiling
+    # ---- velocity -> acceleration (PID: P on error, I with anti-windup, feed-forward acceleration)
+    dvx, dvy, dvz = vx - vel[i, 0], vy - vel[i, 1], vz - vel[i, 2]
+    ax = afx + k_v * dvx + mem[i, M_VI]
+    ay = afy + k_v * dvy + mem[i, M_VI + 1]
+    az = afz + k_vz * dvz + mem[i, M_VI + 2]
+    # thrust vector in world frame, N (gravity and still-air drag feed-forward)
+    sp = math.sqrt(vel[i, 0] ** 2 + vel[i, 1] ** 2 + vel[i, 2] ** 2)
+    nr = P[i, N_ROT]
+    wsum = nr * math.sqrt(m * g / (nr * P[i, KF]))
+    drh = P[i, DRAG_LIN] + P[i, DRAG_QUAD] * sp + P[i, ROTOR_DRAG] * wsum
+    drz = P[i, DRAG_LIN] + P[i, DRAG_QUAD_Z] * sp + P[i, ROTOR_DRAG_Z] * wsum
+    fx = m * ax + drh * vel[i, 0]
+    fy = m * ay + drh * vel[i, 1]
+    fz = m * (az + g) + drz * vel[i, 2]
+    fz_cl = min(max(fz, 0.1 * m * g), tmax)
+    fh = math.sqrt(fx * fx + fy * fy)
+    fh_max = min(fz_cl * tan_tilt, math.sqrt(max(tmax * tmax - fz_cl * fz_cl, 0.0)))
+    sat_z = fz != fz_cl
+    sat_h = fh > fh_max
+    if sat_h:
+        fx *= fh_max / fh
+        fy *= fh_max / fh
+    fz = fz_cl
+    lim_h = g * tan_tilt  # the integrator may use the whole tilt budget (steady wind)
+    lim_z = 0.6 * g
+    mem[i, M_VI] = _integrate(mem[i, M_VI], ki_v * dvx, dt, sat_h, lim_h)
+    mem[i, M_VI + 1] = _integrate(mem[i, M_VI + 1], ki_v * dvy, dt, sat_h, lim_h)
+    mem[i, M_VI + 2] = _integrate(mem[i, M_VI + 2], ki_vz * dvz, dt, sat_z, lim_z)
+    # ---- desired attitude from thrust direction and yaw
+    fn = math.sqrt(fx * fx + fy * fy + fz * fz)
+    zdx, zdy, zdz = fx / fn, fy / fn, fz / fn
+    yaw_t = target[i, 6]
+    cy, sy = math.cos(yaw_t), math.sin(yaw_t)
+    # y_d = z_d × x_c, x_c = (cos ψ, sin ψ, 0)
+    ydx, ydy, ydz = -zdz * sy, zdz * cy, zdx * sy - zdy * cy
+    yn = math.sqrt(ydx * ydx + ydy * ydy + ydz * ydz)
+    ydx, ydy, ydz = ydx / yn, ydy / yn, ydz / yn
+    xdx, xdy, xdz = ydy * zdz - ydz * zdy, ydz * zdx - ydx * zdz, ydx * zdy - ydy * zdx
+    # current rotation matrix (columns = body axes in world)
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = quat_to_matrix(quat, i)
+    # M = R_dᵀ R ; e_R = ½ vee(M − Mᵀ)
+    m01 = xdx * r01 + xdy * r11 + xdz * r21
+    m10 = ydx * r00 + ydy * r10 + ydz * r20
+    m02 = xdx * r02 + xdy * r12 + xdz * r22
+    m20 = zdx * r00 + zdy * r10 + zdz * r20
+    m12 = ydx * r02 + ydy * r12 + ydz * r22
+    m21 = zdx * r01 + zdy * r11 + zdz * r21
+    erx = 0.5 * (m21 - m12)
+    ery = 0.5 * (m02 - m20)
+    erz = 0.5 * (m10 - m01)
+    # ---- angular-rate feed-forward: rotation of the feed-forward thrust axis, and the target yaw rate
+    ffx, ffy, ffz = afx, afy, afz + g
+    ffn = math.sqrt(ffx * ffx + ffy * ffy + ffz * ffz)
+    ffx, ffy, ffz = ffx / ffn, ffy / ffn, ffz / ffn
+    px, py, pz = mem[i, M_ZFF], mem[i, M_ZFF + 1], mem[i, M_ZFF + 2]
+    wfx = (py * ffz - pz * ffy) / dt  # world angular rate of the thrust axis, rad/s
+    wfy = (pz * ffx - px * ffz) / dt
+    wfz = (px * ffy - py * ffx) / dt
+    mem[i, M_ZFF], mem[i, M_ZFF + 1], mem[i, M_ZFF + 2] = ffx, ffy, ffz
+    dyaw = (yaw_t - mem[i, M_YAWPREV] + math.pi) % (2.0 * math.pi) - math.pi
+    mem[i, M_YAWPREV] = yaw_t
+    wfz += dyaw / dt
+    # ---- attitude -> body-rate set-point (P + feed-forward in the body frame)
+    bfx = r00 * wfx + r10 * wfy + r20 * wfz
+    bfy = r01 * wfx + r11 * wfy + r21 * wfz
+    bfz = r02 * wfx + r12 * wfy + r22 * wfz
+    # square-root law: large errors are corrected at rates the torque authority can stop
+    wx = min(max(-math.copysign(_sqrt_law(abs(erx), k_att, 0.5 * al), erx) + bfx, -wmax), wmax)
+    wy = min(max(-math.copysign(_sqrt_law(abs(ery), k_att, 0.5 * al), ery) + bfy, -wmax), wmax)
+    wz = -math.copysign(_sqrt_law(abs(erz), k_att_y, 0.5 * alz), erz) + bfz
+    wz = min(max(wz, -P[i, MAX_YAW_RATE]), P[i, MAX_YAW_RATE])
+    # collective thrust = projection of the thrust vector on the current body z axis
+    tc = max(fx * r02 + fy * r12 + fz * r22, 0.0)
+    rate_loop(P, i, dt, tc, wx, wy, wz, kpr, kdr, kir, kpy, kdy, kiy, omega_b, mem, out_thrust)
 
 
 @nb.njit(cache=True, inline="always")

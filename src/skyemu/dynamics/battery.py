@@ -87,53 +87,129 @@ def battery_step(
         energy_used: (N,) J; soc: (N,) 0..1; power: (N,) W; voltage: (N,) V (all updated in place).
         ocv: (11,) cell open-circuit voltage table.
     """
-    n = thrust.shape[0]
     cut = 0
-    for i in range(n):
-        p = 0.0
-        if soc[i] > 0.0:
-            r00, r01, r02, r10, r11, r12, r20, r21, r22 = quat_to_matrix(quat, i)
-            vwx, vwy, vwz = vel[i, 0] - wind[i, 0], vel[i, 1] - wind[i, 1], vel[i, 2] - wind[i, 2]
-            vbx = r00 * vwx + r10 * vwy + r20 * vwz
-            vby = r01 * vwx + r11 * vwy + r21 * vwz
-            vc = r02 * vwx + r12 * vwy + r22 * vwz
-            ve = math.sqrt(vbx * vbx + vby * vby)
-            # per-drone induced velocity at the mean rotor thrust (the rotors of one drone share its
-            # airspeed; thrust differences between them change the induced power only to second order)
-            tsum = 0.0
-            nr = 0
-            w1 = 0.0
-            w3 = 0.0
-            for k in range(thrust.shape[1]):
-                t = thrust[i, k]
-                if t > 0.0:
-                    tsum += t
-                    nr += 1
-                w = omega_rotor[i, k]
-                w1 += w
-                w3 += w * w * w
-            pm = 0.0
-            if nr > 0:
-                v = _induced(
-                    tsum / nr / B[i, B_RHO_AREA2], min(vc, 0.0), ve, v_induced[i]
-                )  # climb: no relief
-                v_induced[i] = v
-                pm = max((1.0 + B[i, B_K_IND]) * tsum * v + tsum * vc, 0.0)
-            rr = B[i, B_ROTOR_R]
-            # profile: c0·ω³·(1 + 3·V_e²/(ωR)²) summed over the rotors
-            pm += B[i, B_PROFILE] * (w3 + 3.0 * ve * ve / (rr * rr) * w1)
-            p = pm / B[i, B_EFFICIENCY] + B[i, B_AVIONICS]
-        power[i] = p
-        energy_used[i] += p * dt
-        s = B[i, B_START_SOC] - energy_used[i] / B[i, B_ENERGY]
-        s = max(s, 0.0)
-        soc[i] = s
-        x = s * 10.0
-        j = min(int(x), 9)
-        v_oc = B[i, B_CELLS] * (ocv[j] + (ocv[j + 1] - ocv[j]) * (x - j))
-        current = p / v_oc
-        voltage[i] = v_oc - current * B[i, B_R_INTERNAL]
-        if armed[i] and s <= B[i, B_CUTOFF_SOC]:
-            armed[i] = False
-            cut += 1
+    for i in range(thrust.shape[0]):
+        cut += _battery_step_one(
+            B,
+            dt,
+            thrust,
+            omega_rotor,
+            quat,
+            vel,
+            wind,
+            armed,
+            v_induced,
+            energy_used,
+            soc,
+            power,
+            voltage,
+            ocv,
+            i,
+        )
     return cut
+
+
+@nb.njit(cache=True, parallel=True)
+def battery_step_par(
+    B: np.ndarray,
+    dt: float,
+    thrust: np.ndarray,
+    omega_rotor: np.ndarray,
+    quat: np.ndarray,
+    vel: np.ndarray,
+    wind: np.ndarray,
+    armed: np.ndarray,
+    v_induced: np.ndarray,
+    energy_used: np.ndarray,
+    soc: np.ndarray,
+    power: np.ndarray,
+    voltage: np.ndarray,
+    ocv: np.ndarray,
+) -> int:
+    """:func:`battery_step` with the drones spread over all cores (numba ``prange``; same results)."""
+    cut = 0
+    for i in nb.prange(thrust.shape[0]):
+        cut += _battery_step_one(
+            B,
+            dt,
+            thrust,
+            omega_rotor,
+            quat,
+            vel,
+            wind,
+            armed,
+            v_induced,
+            energy_used,
+            soc,
+            power,
+            voltage,
+            ocv,
+            i,
+        )
+    return cut
+
+
+@nb.njit(cache=True, inline="always")
+def _battery_step_one(
+    B: np.ndarray,
+    dt: float,
+    thrust: np.ndarray,
+    omega_rotor: np.ndarray,
+    quat: np.ndarray,
+    vel: np.ndarray,
+    wind: np.ndarray,
+    armed: np.ndarray,
+    v_induced: np.ndarray,
+    energy_used: np.ndarray,
+    soc: np.ndarray,
+    power: np.ndarray,
+    voltage: np.ndarray,
+    ocv: np.ndarray,
+    i: int,
+) -> int:
+    """:func:`battery_step` for drone ``i``."""
+    p = 0.0
+    if soc[i] > 0.0:
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = quat_to_matrix(quat, i)
+        vwx, vwy, vwz = vel[i, 0] - wind[i, 0], vel[i, 1] - wind[i, 1], vel[i, 2] - wind[i, 2]
+        vbx = r00 * vwx + r10 * vwy + r20 * vwz
+        vby = r01 * vwx + r11 * vwy + r21 * vwz
+        vc = r02 * vwx + r12 * vwy + r22 * vwz
+        ve = math.sqrt(vbx * vbx + vby * vby)
+        # per-drone induced velocity at the mean rotor thrust (the rotors of one drone share its
+        # airspeed; thrust differences between them change the induced power only to second order)
+        tsum = 0.0
+        nr = 0
+        w1 = 0.0
+        w3 = 0.0
+        for k in range(thrust.shape[1]):
+            t = thrust[i, k]
+            if t > 0.0:
+                tsum += t
+                nr += 1
+            w = omega_rotor[i, k]
+            w1 += w
+            w3 += w * w * w
+        pm = 0.0
+        if nr > 0:
+            v = _induced(tsum / nr / B[i, B_RHO_AREA2], min(vc, 0.0), ve, v_induced[i])  # climb: no relief
+            v_induced[i] = v
+            pm = max((1.0 + B[i, B_K_IND]) * tsum * v + tsum * vc, 0.0)
+        rr = B[i, B_ROTOR_R]
+        # profile: c0·ω³·(1 + 3·V_e²/(ωR)²) summed over the rotors
+        pm += B[i, B_PROFILE] * (w3 + 3.0 * ve * ve / (rr * rr) * w1)
+        p = pm / B[i, B_EFFICIENCY] + B[i, B_AVIONICS]
+    power[i] = p
+    energy_used[i] += p * dt
+    s = B[i, B_START_SOC] - energy_used[i] / B[i, B_ENERGY]
+    s = max(s, 0.0)
+    soc[i] = s
+    x = s * 10.0
+    j = min(int(x), 9)
+    v_oc = B[i, B_CELLS] * (ocv[j] + (ocv[j + 1] - ocv[j]) * (x - j))
+    current = p / v_oc
+    voltage[i] = v_oc - current * B[i, B_R_INTERNAL]
+    if armed[i] and s <= B[i, B_CUTOFF_SOC]:
+        armed[i] = False
+        return 1
+    return 0

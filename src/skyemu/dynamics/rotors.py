@@ -78,76 +78,119 @@ def rotor_forces(
         thrust_out: (N, MAX_ROTORS) actual rotor thrusts, N (written; used by the battery model).
         xfrc: (N, 6) MuJoCo ``xfrc_applied`` rows: world force (N) then world torque (N·m) (written).
     """
-    n = pos.shape[0]
-    for i in range(n):
-        kf, km, wmax = P[i, KF], P[i, KM], P[i, OMEGA_MAX]
-        a_up = 1.0 - math.exp(-dt / P[i, TAU_MOTOR])
-        a_dn = a_up if P[i, TAU_DOWN] == P[i, TAU_MOTOR] else 1.0 - math.exp(-dt / P[i, TAU_DOWN])
-        nr = int(P[i, N_ROT])
-        r00, r01, r02, r10, r11, r12, r20, r21, r22 = quat_to_matrix(quat, i)
-        ge_on = ground_effect and r22 > 0.0
-        rr = P[i, ROTOR_R]
-        kd, kdz = P[i, ROTOR_DRAG], P[i, ROTOR_DRAG_Z]
-        has_rd = kd > 0.0 or kdz > 0.0
-        ox, oy, oz = omega_b[i, 0], omega_b[i, 1], omega_b[i, 2]
-        ft = 0.0
-        tx = 0.0
-        ty = 0.0
-        tz = 0.0
-        wsum = 0.0
-        dx = 0.0  # hub-velocity rotor-drag moments (rotational damping from the rotors)
-        dy = 0.0
-        dz = 0.0
+    for i in range(pos.shape[0]):
+        _rotor_forces_one(
+            P, dt, thrust_sp, omega_rotor, pos, quat, vel, omega_b, wind, ground_effect, thrust_out, xfrc, i
+        )
+
+
+@nb.njit(cache=True, parallel=True)
+def rotor_forces_par(
+    P: np.ndarray,
+    dt: float,
+    thrust_sp: np.ndarray,
+    omega_rotor: np.ndarray,
+    pos: np.ndarray,
+    quat: np.ndarray,
+    vel: np.ndarray,
+    omega_b: np.ndarray,
+    wind: np.ndarray,
+    ground_effect: bool,
+    thrust_out: np.ndarray,
+    xfrc: np.ndarray,
+) -> None:
+    """:func:`rotor_forces` with the drones spread over all cores (numba ``prange``; same results)."""
+    for i in nb.prange(pos.shape[0]):
+        _rotor_forces_one(
+            P, dt, thrust_sp, omega_rotor, pos, quat, vel, omega_b, wind, ground_effect, thrust_out, xfrc, i
+        )
+
+
+@nb.njit(cache=True, inline="always")
+def _rotor_forces_one(
+    P: np.ndarray,
+    dt: float,
+    thrust_sp: np.ndarray,
+    omega_rotor: np.ndarray,
+    pos: np.ndarray,
+    quat: np.ndarray,
+    vel: np.ndarray,
+    omega_b: np.ndarray,
+    wind: np.ndarray,
+    ground_effect: bool,
+    thrust_out: np.ndarray,
+    xfrc: np.ndarray,
+    i: int,
+) -> None:
+    """:func:`rotor_forces` for drone ``i``."""
+    kf, km, wmax = P[i, KF], P[i, KM], P[i, OMEGA_MAX]
+    a_up = 1.0 - math.exp(-dt / P[i, TAU_MOTOR])
+    a_dn = a_up if P[i, TAU_DOWN] == P[i, TAU_MOTOR] else 1.0 - math.exp(-dt / P[i, TAU_DOWN])
+    nr = int(P[i, N_ROT])
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = quat_to_matrix(quat, i)
+    ge_on = ground_effect and r22 > 0.0
+    rr = P[i, ROTOR_R]
+    kd, kdz = P[i, ROTOR_DRAG], P[i, ROTOR_DRAG_Z]
+    has_rd = kd > 0.0 or kdz > 0.0
+    ox, oy, oz = omega_b[i, 0], omega_b[i, 1], omega_b[i, 2]
+    ft = 0.0
+    tx = 0.0
+    ty = 0.0
+    tz = 0.0
+    wsum = 0.0
+    dx = 0.0  # hub-velocity rotor-drag moments (rotational damping from the rotors)
+    dy = 0.0
+    dz = 0.0
+    for k in range(nr):
+        wcmd = min(math.sqrt(max(thrust_sp[i, k], 0.0) / kf), wmax)
+        w0 = omega_rotor[i, k]
+        w = w0 + (a_up if wcmd > w0 else a_dn) * (wcmd - w0)
+        omega_rotor[i, k] = w
+        x, y, s = P[i, ROT_X + 3 * k], P[i, ROT_Y + 3 * k], P[i, ROT_S + 3 * k]
+        ge = 1.0
+        if ge_on:
+            h = max(pos[i, 2] + r20 * x + r21 * y, rr / 2.0)
+            ratio = rr / (4.0 * h)
+            ge = 1.0 / (1.0 - ratio * ratio)
+        t = kf * w * w * ge
+        thrust_out[i, k] = t
+        ft += t
+        tx += y * t
+        ty -= x * t
+        tz += s * km * w * w
+        if has_rd:
+            wsum += w
+            dx += w * y * y
+            dy += w * x * x
+            dz += w * (x * x + y * y)
+    for k in range(nr, thrust_out.shape[1]):
+        thrust_out[i, k] = 0.0
+    # air-relative velocity in the body frame
+    vwx, vwy, vwz = vel[i, 0] - wind[i, 0], vel[i, 1] - wind[i, 1], vel[i, 2] - wind[i, 2]
+    vbx = r00 * vwx + r10 * vwy + r20 * vwz
+    vby = r01 * vwx + r11 * vwy + r21 * vwz
+    vbz = r02 * vwx + r12 * vwy + r22 * vwz
+    sp = math.sqrt(vbx * vbx + vby * vby + vbz * vbz)
+    cxy = P[i, DRAG_LIN] + P[i, DRAG_QUAD] * sp + kd * wsum
+    cz = P[i, DRAG_LIN] + P[i, DRAG_QUAD_Z] * sp + kdz * wsum
+    fbx = -cxy * vbx
+    fby = -cxy * vby
+    fbz = ft - cz * vbz
+    xfrc[i, 0] = r00 * fbx + r01 * fby + r02 * fbz
+    xfrc[i, 1] = r10 * fbx + r11 * fby + r12 * fbz
+    xfrc[i, 2] = r20 * fbx + r21 * fby + r22 * fbz
+    bx = tx - kdz * dx * ox
+    by = ty - kdz * dy * oy
+    bz = tz - kd * dz * oz
+    xfrc[i, 3] = r00 * bx + r01 * by + r02 * bz
+    xfrc[i, 4] = r10 * bx + r11 * by + r12 * bz
+    xfrc[i, 5] = r20 * bx + r21 * by + r22 * bz
+    if _parked_rotors(thrust_sp, omega_rotor, i, nr) and _at_rest(vel, omega_b, i):
         for k in range(nr):
-            wcmd = min(math.sqrt(max(thrust_sp[i, k], 0.0) / kf), wmax)
-            w0 = omega_rotor[i, k]
-            w = w0 + (a_up if wcmd > w0 else a_dn) * (wcmd - w0)
-            omega_rotor[i, k] = w
-            x, y, s = P[i, ROT_X + 3 * k], P[i, ROT_Y + 3 * k], P[i, ROT_S + 3 * k]
-            ge = 1.0
-            if ge_on:
-                h = max(pos[i, 2] + r20 * x + r21 * y, rr / 2.0)
-                ratio = rr / (4.0 * h)
-                ge = 1.0 / (1.0 - ratio * ratio)
-            t = kf * w * w * ge
-            thrust_out[i, k] = t
-            ft += t
-            tx += y * t
-            ty -= x * t
-            tz += s * km * w * w
-            if has_rd:
-                wsum += w
-                dx += w * y * y
-                dy += w * x * x
-                dz += w * (x * x + y * y)
-        for k in range(nr, thrust_out.shape[1]):
+            omega_rotor[i, k] = 0.0
             thrust_out[i, k] = 0.0
-        # air-relative velocity in the body frame
-        vwx, vwy, vwz = vel[i, 0] - wind[i, 0], vel[i, 1] - wind[i, 1], vel[i, 2] - wind[i, 2]
-        vbx = r00 * vwx + r10 * vwy + r20 * vwz
-        vby = r01 * vwx + r11 * vwy + r21 * vwz
-        vbz = r02 * vwx + r12 * vwy + r22 * vwz
-        sp = math.sqrt(vbx * vbx + vby * vby + vbz * vbz)
-        cxy = P[i, DRAG_LIN] + P[i, DRAG_QUAD] * sp + kd * wsum
-        cz = P[i, DRAG_LIN] + P[i, DRAG_QUAD_Z] * sp + kdz * wsum
-        fbx = -cxy * vbx
-        fby = -cxy * vby
-        fbz = ft - cz * vbz
-        xfrc[i, 0] = r00 * fbx + r01 * fby + r02 * fbz
-        xfrc[i, 1] = r10 * fbx + r11 * fby + r12 * fbz
-        xfrc[i, 2] = r20 * fbx + r21 * fby + r22 * fbz
-        bx = tx - kdz * dx * ox
-        by = ty - kdz * dy * oy
-        bz = tz - kd * dz * oz
-        xfrc[i, 3] = r00 * bx + r01 * by + r02 * bz
-        xfrc[i, 4] = r10 * bx + r11 * by + r12 * bz
-        xfrc[i, 5] = r20 * bx + r21 * by + r22 * bz
-        if _parked_rotors(thrust_sp, omega_rotor, i, nr) and _at_rest(vel, omega_b, i):
-            for k in range(nr):
-                omega_rotor[i, k] = 0.0
-                thrust_out[i, k] = 0.0
-            for c in range(6):
-                xfrc[i, c] = 0.0
+        for c in range(6):
+            xfrc[i, c] = 0.0
 
 
 @nb.njit(cache=True, inline="always")

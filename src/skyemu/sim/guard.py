@@ -77,16 +77,17 @@ class FiniteGuard:
         if sim.model.n > nd:
             self.quick += [st.car_pos_w, st.car_soc]
         self._warnings = d.warning
-        self._mj_total = int(d.warning.number.sum())  #: MuJoCo warnings of every kind seen so far
+        #: (1,) MuJoCo warnings of every kind seen so far (an array: the fused block reads it too)
+        self.mj_total = np.array([int(d.warning.number.sum())], dtype=np.int64)
 
     def check(self) -> None:
         """Raise :class:`NonFiniteStateError` at a new MuJoCo instability (the root cause: MuJoCo then
         resets the state) or the first non-finite value."""
         warnings = self._warnings
         total = int(warnings.number.sum())
-        if total == self._mj_total and math.isfinite(sum(float(a.sum()) for a in self.quick)):
+        if total == self.mj_total[0] and math.isfinite(sum(float(a.sum()) for a in self.quick)):
             return  # the common case: one sum per array (a NaN or inf anywhere makes the sum non-finite)
-        self._mj_total = total
+        self.mj_total[0] = total
         t = self.sim.t
         for w, what in _MJ_WARNINGS.items():
             n = int(warnings[w].number)

@@ -40,6 +40,7 @@ from __future__ import annotations
 import concurrent.futures.thread  # noqa: F401  (pyarrow imports it on its first write: too late at exit)
 import contextlib
 import datetime as dt_
+import math
 import warnings
 import weakref
 from collections.abc import Callable
@@ -58,6 +59,7 @@ from skyemu.dynamics.wind import Wind
 from skyemu.model.arrays import B_CUTOFF_SOC
 from skyemu.model.world import WorldModel, compile_world
 from skyemu.scenario.schema import Scenario
+from skyemu.sim import fused
 from skyemu.sim.clock import Pacer
 from skyemu.sim.contacts import ContactMonitor
 from skyemu.sim.durable import atomic_write_json
@@ -162,6 +164,10 @@ class Simulation:
         self.closed = False
         self.interrupted = False
         self.failure: str | None = None  #: why the run stopped early (an error), None if it did not
+        self._plan: dict[int, tuple] | None = None  # the tick plan (see _plan_entry); None: rebuild
+        #: run adjacent core slots as one compiled call (:mod:`skyemu.sim.fused`; identical results). False:
+        #: every stage runs as its own Python call (the reference the tests compare against)
+        self.fuse = True
         self.pacer = Pacer(1.0 / ph.behaviorRate, speed) if realtime else None
         self.recorder: Recorder | None = None
         self.extensions: list[Extension] = []
@@ -229,6 +235,26 @@ class Simulation:
                 ext.close()
         if self.recorder is not None:
             self.recorder.abort()
+
+    @property
+    def pacer(self) -> Pacer | None:
+        """The wall-clock pacer (None: the run goes as fast as it can); settable (the viewer does)."""
+        return self._pacer
+
+    @pacer.setter
+    def pacer(self, value: Pacer | None) -> None:
+        self._pacer = value
+        self._plan = None  # the pacing stage starts or stops doing something
+
+    @property
+    def fuse(self) -> bool:
+        """Whether adjacent core slots run as one compiled call (:mod:`skyemu.sim.fused`)."""
+        return self._fuse
+
+    @fuse.setter
+    def fuse(self, value: bool) -> None:
+        self._fuse = bool(value)
+        self._plan = None
 
     def every(self, rate_hz: float) -> int:
         """Period in physics steps of a stage running at ``rate_hz`` (at least 1)."""
@@ -336,6 +362,7 @@ class Simulation:
                 pos = next(i for i, s in enumerate(stages) if s.name == after)
                 stages.insert(pos + 1, stage)
         self.stages = stages
+        self._plan = None
 
     @property
     def stage_names(self) -> list[str]:
@@ -451,15 +478,20 @@ class Simulation:
             OCV_SOC,
         )
         if cut:
-            newly = (st.soc <= st.B[:, B_CUTOFF_SOC]) & ~self._cut_reported
-            self._cut_reported |= newly
-            for i in np.nonzero(newly)[0]:
-                self.emit(
-                    "battery_cutoff",
-                    vehicle=self.model.names[i],
-                    soc_pct=float(st.soc[i] * 100),
-                    pos=[round(float(x), 3) for x in st.pos_w[i]],
-                )
+            self._report_cutoffs()
+
+    def _report_cutoffs(self) -> None:
+        """Events for the drones whose battery reached its cut-off since the last report."""
+        st = self.state
+        newly = (st.soc <= st.B[:, B_CUTOFF_SOC]) & ~self._cut_reported
+        self._cut_reported |= newly
+        for i in np.nonzero(newly)[0]:
+            self.emit(
+                "battery_cutoff",
+                vehicle=self.model.names[i],
+                soc_pct=float(st.soc[i] * 100),
+                pos=[round(float(x), 3) for x in st.pos_w[i]],
+            )
 
     def _stage_telemetry(self) -> None:
         assert self.recorder is not None
@@ -471,14 +503,125 @@ class Simulation:
 
     # -------------------------------------------------------------------------------------- stepping
     def step(self, n: int = 1) -> None:
-        """Advance ``n`` physics steps (stages before ``physics`` see time t, those after see t + dt)."""
-        stages = self.stages
-        for _ in range(n):
+        """Advance ``n`` physics steps (stages before ``physics`` see time t, those after see t + dt).
+
+        Each step runs the due stages in the tick's order; adjacent core slots run as one compiled call, for
+        several steps at once when nothing else is due in between (:mod:`skyemu.sim.fused`)."""
+        while n > 0:
             k = self.k
-            for s in stages:
-                if k % s.every == 0:
-                    s.fn()
-            self.k = k + 1
+            pre, block, m, post = self._plan_entry(k)
+            for f in pre:
+                f()
+            if block is not None:
+                if m > n:  # a shorter run of the chunk: its last step has no stage after the block
+                    m, post = n, ()
+                block.run(k, m)
+                if post:
+                    self.k = k + m - 1
+                    for f in post:
+                        f()
+            self.k = k + m
+            n -= m
+
+    # ------------------------------------------------------------------------------------ tick plan
+    def _plan_entry(
+        self, k: int
+    ) -> tuple[tuple[Callable[[], None], ...], Any, int, tuple[Callable[[], None], ...]]:
+        """What step ``k`` runs: ``(pre, block, m, post)`` — the due stages before the fused block, the block
+        (run for steps k … k + m − 1; None: ``pre`` is the whole step and m = 1) and the due stages after it
+        in step k + m − 1. Entries are cached by phase (k modulo the least common multiple of the periods)."""
+        plan = self._plan
+        if plan is None:
+            plan = self._make_plan()
+        period = self._plan_period
+        if period:
+            e = plan.get(k % period)
+            if e is None:
+                e = plan[k % period] = self._make_entry(k)
+            return e
+        return self._make_entry(k)
+
+    def _make_plan(self) -> dict[int, tuple]:
+        """Group the stages into Python stages and fused blocks (:class:`skyemu.sim.fused.Block`)."""
+        fusable = self._fusable() if self._fuse else {}
+        items: list[Any] = []
+        run: list[tuple[int, Stage]] = []
+
+        def flush() -> None:
+            if run:
+                items.append(fused.Block(self, sum(b for b, _ in run), [st for _, st in run]))
+                run.clear()
+
+        for s in self.stages:
+            if self._noop(s):
+                continue
+            core = fusable.get(s.name)
+            if core is not None and s.fn == core[1]:
+                run.append((core[0], s))
+            else:
+                flush()
+                items.append(s)
+        flush()
+        periods = [e for it in items for e in (it.every if isinstance(it, fused.Block) else [it.every])]
+        period = math.lcm(*periods) if periods else 1
+        self._plan_items = items
+        self._plan_period = period if period <= 100_000 else 0
+        self._plan = {}
+        return self._plan
+
+    def _fusable(self) -> dict[str, tuple[int, Callable[[], None]]]:
+        """Slots that a fused block may run: name -> (bit, the core's function that fills it)."""
+        out: dict[str, tuple[int, Callable[[], None]]] = {
+            "arming": (fused.ARMING, self._stage_arming),
+            "control": (fused.CONTROL, self._stage_control),
+            "rotors": (fused.ROTORS, self._stage_rotors),
+            "battery": (fused.BATTERY, self._stage_battery),
+        }
+        if self.model.n == self.model.n_drones:  # the ledger and guard of cars stay in Python
+            out["ledger"] = (fused.LEDGER, self.ledger.track)
+            out["guard"] = (fused.GUARD, self.guard.check)
+        if self.model.n_drones <= fused.FUSE_PHYSICS_MAX and fused.mj_step_address():
+            out["physics"] = (fused.PHYSICS, self._stage_physics)
+        return out
+
+    def _noop(self, s: Stage) -> bool:
+        """Stages that do nothing in this run: the wind without turbulence, pacing without a pacer."""
+        if s.fn == self._stage_wind:
+            return self.wind.sigma <= 0
+        if s.fn == self._stage_pacing:
+            return self._pacer is None
+        return False
+
+    def _make_entry(self, k: int) -> tuple:
+        """The plan entry of step ``k`` (see :meth:`_plan_entry`)."""
+
+        def split(j: int) -> tuple[list[Any], Any, list[Any]]:
+            due = [
+                it
+                for it in self._plan_items
+                if (it.due(j) if isinstance(it, fused.Block) else j % it.every == 0)
+            ]
+            blocks = [it for it in due if isinstance(it, fused.Block)]
+            if len(blocks) != 1 or not blocks[0].physics:
+                return due, None, []
+            b = blocks[0]
+            at = due.index(b)
+            return due[:at], b, due[at + 1 :]
+
+        def fns(items: list[Any]) -> tuple[Callable[[], None], ...]:
+            return tuple(it if isinstance(it, fused.Block) else it.fn for it in items)
+
+        pre, block, post = split(k)
+        if block is None:
+            return fns(pre), None, 1, ()
+        m = 1
+        while not post and m < fused.MAX_CHUNK:
+            pre_j, block_j, post_j = split(k + m)
+            if pre_j or block_j is not block:
+                break
+            m += 1
+            post = post_j
+        return fns(pre), block, m, fns(post)
 
     def run(
         self, until: float | None = None, progress: Callable[[float], None] | None = None

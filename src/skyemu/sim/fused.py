@@ -1,0 +1,351 @@
+"""The fused drone step: several filled core slots of the tick run in one compiled call.
+
+The tick (:mod:`skyemu.sim.tick`) stays the contract: each slot keeps its name, place, rate and function, and
+:attr:`Simulation.stage_names <skyemu.sim.simulation.Simulation.stage_names>` lists them as before. What
+changes is how a run of *adjacent* slots that the core filled (and no extension replaced) is executed:
+``arming, ledger, wind, control, rotors, physics, battery, guard`` — whichever of them are filled with the
+core's own functions and sit next to each other in the tick — run as one call of :func:`drone_block`, which
+executes exactly the same kernels in exactly the same order (bit-identical results), for one step or for
+several consecutive steps when no other stage is due in between. A slot an extension takes over with
+``Simulation.fill(..., replace=True)`` (e.g. the learning envs' ``control``) is a Python stage again and
+splits the run into the blocks before and after it.
+
+``physics`` is part of a block only for small fleets (:data:`FUSE_PHYSICS_MAX` drones): the block then calls
+MuJoCo's C ``mj_step`` itself, through its address in ``libmujoco`` (the same library the ``mujoco`` bindings
+use), which saves the binding's per-call overhead (≈ 0.8 µs per step). For larger fleets that overhead is
+negligible and ``mj_step`` goes through the bindings, which turn a MuJoCo fatal error into a Python
+exception (a fatal error in a direct call ends the process with MuJoCo's message instead).
+
+Per-drone loops run on all cores (numba ``prange``) from :data:`PARALLEL_MIN` drones; each drone's arithmetic
+is independent of the others, so results are the same with any number of threads.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import glob
+import os
+from typing import TYPE_CHECKING
+
+import mujoco
+import numba as nb
+import numpy as np
+from llvmlite import ir
+from numba.core import types
+from numba.extending import intrinsic
+
+from skyemu.control.multirotor import cascade, cascade_par
+from skyemu.dynamics.battery import battery_step, battery_step_par
+from skyemu.dynamics.rotors import rotor_forces, rotor_forces_par
+from skyemu.model.arrays import B_CUTOFF_SOC
+from skyemu.sim.fastbook import arm, track
+
+if TYPE_CHECKING:
+    from skyemu.sim.simulation import Simulation, Stage
+
+#: bits of :func:`drone_block`'s ``bits``: which slots the block runs
+ARMING, LEDGER, CONTROL, ROTORS, PHYSICS, BATTERY, GUARD = 1, 2, 4, 8, 16, 32, 64
+#: status bits of :func:`drone_block`'s return value (low two bits; the rest is the steps done)
+CUT, GUARD_FAIL = 1, 2
+FUSE_PHYSICS_MAX = 64  #: drones; up to this fleet size a block calls ``mj_step`` itself
+PARALLEL_MIN = 256  #: drones; from this fleet size the per-drone kernels run on all cores
+MAX_CHUNK = 1000  #: steps; the longest run of steps one block call covers
+
+
+def mj_step_address() -> int:
+    """Address of MuJoCo's C ``mj_step`` in the ``libmujoco`` the bindings loaded; 0 when not found."""
+    libs = sorted(glob.glob(os.path.join(os.path.dirname(mujoco.__file__), "libmujoco.so*")))
+    if not libs:
+        return 0
+    try:
+        lib = ctypes.CDLL(libs[-1])
+        return int(ctypes.cast(lib.mj_step, ctypes.c_void_p).value or 0)
+    except OSError:
+        return 0
+
+
+@intrinsic
+def _call_ptr2(typingctx, fn, a, b):  # type: ignore[no-untyped-def]
+    """Call the C function ``void fn(void*, void*)`` at address ``fn`` with the addresses ``a``, ``b``."""
+    sig = types.void(types.intp, types.intp, types.intp)
+
+    def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+        vp = ir.IntType(8).as_pointer()
+        fnty = ir.FunctionType(ir.VoidType(), [vp, vp])
+        f = builder.inttoptr(args[0], fnty.as_pointer())
+        builder.call(f, [builder.inttoptr(args[1], vp), builder.inttoptr(args[2], vp)])
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@nb.njit(cache=True)
+def _all_finite(a: np.ndarray) -> bool:
+    """True when every element of ``a`` (any shape) is finite."""
+    for x in a.ravel():  # noqa: SIM110  (a plain loop compiles to the fastest numba code)
+        if not np.isfinite(x):
+            return False
+    return True
+
+
+@nb.njit(cache=True)
+def guard_ok(
+    warn_number: np.ndarray,
+    mj_total: np.ndarray,
+    qpos: np.ndarray,
+    qvel: np.ndarray,
+    thrust: np.ndarray,
+    soc: np.ndarray,
+    power: np.ndarray,
+    target: np.ndarray,
+) -> bool:
+    """The guard's quick test (:class:`skyemu.sim.guard.FiniteGuard`) in one compiled call: no new MuJoCo
+    warning since ``mj_total[0]`` (count of all kinds) and every value of the listed arrays finite. False
+    sends the run to the guard's full check, which names the vehicle and quantity."""
+    total = 0
+    for w in range(warn_number.shape[0]):
+        total += warn_number[w]
+    if total != mj_total[0]:
+        return False
+    for a in (qpos, qvel, soc, power):
+        if not _all_finite(a):
+            return False
+    return _all_finite(thrust) and _all_finite(target)
+
+
+@nb.njit(cache=True)
+def drone_block(
+    bits: int,
+    k0: int,
+    m: int,
+    every_c: int,
+    every_b: int,
+    par: bool,
+    mj_step: int,
+    mj_m: int,
+    mj_d: int,
+    P: np.ndarray,
+    B: np.ndarray,
+    K: np.ndarray,
+    g: float,
+    dt: float,
+    ground_effect: bool,
+    pos: np.ndarray,
+    quat: np.ndarray,
+    vel: np.ndarray,
+    omega: np.ndarray,
+    target: np.ndarray,
+    payload: np.ndarray,
+    armed: np.ndarray,
+    controlled: np.ndarray,
+    in_contact: np.ndarray,
+    cut: np.ndarray,
+    mem: np.ndarray,
+    thrust_sp: np.ndarray,
+    omega_rotor: np.ndarray,
+    thrust: np.ndarray,
+    xfrc: np.ndarray,
+    air_w: np.ndarray,
+    v_induced: np.ndarray,
+    energy: np.ndarray,
+    soc: np.ndarray,
+    power: np.ndarray,
+    voltage: np.ndarray,
+    ocv: np.ndarray,
+    prev: np.ndarray,
+    dist: np.ndarray,
+    vmax: np.ndarray,
+    qpos: np.ndarray,
+    qvel: np.ndarray,
+    warn_number: np.ndarray,
+    mj_total: np.ndarray,
+    arm_distance: float,
+    rest_speed: float,
+) -> int:
+    """Run the slots named by ``bits`` for steps ``k0 … k0 + m − 1``, each at its rate (control every
+    ``every_c`` steps, arming / ledger / guard every ``every_b``), in the tick's order, with the same kernels
+    and arguments as the separate stages of :class:`~skyemu.sim.simulation.Simulation`.
+
+    Stops after the step in which a battery reached its cut-off (``CUT``: its events are reported in
+    Python) or the guard's quick test failed (``GUARD_FAIL``: the guard's full check runs in Python).
+    Returns ``steps_done · 4 + status``. Array shapes and units as in the kernels called (D drones)."""
+    nd = pos.shape[0]
+    dtc = every_c * dt
+    tgt = target[:nd]
+    for s in range(m):
+        j = k0 + s
+        beh = j % every_b == 0
+        if bits & ARMING and beh and nd > 0:
+            arm(
+                target,
+                pos,
+                vel,
+                in_contact,
+                soc,
+                B,
+                B_CUTOFF_SOC,
+                cut,
+                controlled,
+                arm_distance,
+                rest_speed,
+                armed,
+            )
+        if bits & LEDGER and beh:
+            track(pos, vel, 0, prev, dist, vmax)
+        if bits & CONTROL and j % every_c == 0:
+            if par:
+                cascade_par(P, K, g, dtc, pos, quat, vel, omega, tgt, payload, armed, mem, thrust_sp)
+            else:
+                cascade(P, K, g, dtc, pos, quat, vel, omega, tgt, payload, armed, mem, thrust_sp)
+        if bits & ROTORS:
+            if par:
+                rotor_forces_par(
+                    P, dt, thrust_sp, omega_rotor, pos, quat, vel, omega, air_w, ground_effect, thrust, xfrc
+                )
+            else:
+                rotor_forces(
+                    P, dt, thrust_sp, omega_rotor, pos, quat, vel, omega, air_w, ground_effect, thrust, xfrc
+                )
+        if bits & PHYSICS:
+            _call_ptr2(mj_step, mj_m, mj_d)
+        status = 0
+        if bits & BATTERY:
+            if par:
+                n_cut = battery_step_par(
+                    B,
+                    dt,
+                    thrust,
+                    omega_rotor,
+                    quat,
+                    vel,
+                    air_w,
+                    armed,
+                    v_induced,
+                    energy,
+                    soc,
+                    power,
+                    voltage,
+                    ocv,
+                )
+            else:
+                n_cut = battery_step(
+                    B,
+                    dt,
+                    thrust,
+                    omega_rotor,
+                    quat,
+                    vel,
+                    air_w,
+                    armed,
+                    v_induced,
+                    energy,
+                    soc,
+                    power,
+                    voltage,
+                    ocv,
+                )
+            if n_cut > 0:
+                status |= CUT
+        if (
+            bits & GUARD
+            and beh
+            and not guard_ok(warn_number, mj_total, qpos, qvel, thrust, soc, power, target)
+        ):
+            status |= GUARD_FAIL
+        if status:
+            return (s + 1) * 4 + status
+    return m * 4
+
+
+class Block:
+    """A run of adjacent core slots executed by :func:`drone_block` (built by the simulation's tick plan).
+
+    Args:
+        sim: the simulation. bits: the slots (``ARMING | … | GUARD``). stages: the stages it stands for.
+    """
+
+    def __init__(self, sim: Simulation, bits: int, stages: list[Stage]) -> None:
+        from skyemu.dynamics.battery import OCV_SOC
+        from skyemu.sim.simulation import ARM_DISTANCE, REST_SPEED
+
+        self.sim = sim
+        self.bits = bits
+        self.stages = stages
+        self.names = [s.name for s in stages]
+        self.every = [s.every for s in stages]
+        self.physics = bool(bits & PHYSICS)
+        st = sim.state
+        d = st.data
+        nd = sim.model.n_drones
+        self.args = (
+            sim.control_every,
+            sim.behavior_every,
+            nd >= PARALLEL_MIN,
+            mj_step_address() if self.physics else 0,
+            int(sim.model.mj._address),
+            int(d._address),
+            st.P,
+            st.B,
+            sim.gains,
+            float(sim.g),
+            float(sim.dt),
+            bool(sim.ground_effect),
+            st.pos_w,
+            st.quat_w,
+            st.vel_w,
+            st.omega_b,
+            st.target,
+            st.payload_kg,
+            st.armed,
+            st.controlled,
+            sim.contacts.in_contact,
+            sim._cut_reported,
+            st.vel_int,
+            st.thrust_sp,
+            st.omega_rotor,
+            st.thrust,
+            st.xfrc,
+            sim.wind.air_w,
+            st.v_induced,
+            st.energy_used_j,
+            st.soc,
+            st.power_watt,
+            st.voltage_v,
+            OCV_SOC,
+            sim.ledger._prev,
+            sim.ledger.distance_m,
+            sim.ledger.max_speed,
+            d.qpos,
+            d.qvel,
+            d.warning.number,
+            sim.guard.mj_total,
+            ARM_DISTANCE,
+            REST_SPEED,
+        )
+
+    def due(self, k: int) -> bool:
+        """Whether any of the block's slots runs at step ``k``."""
+        return any(k % e == 0 for e in self.every)
+
+    def __call__(self) -> None:
+        """Run the block for the current step (``sim.k``)."""
+        self.run(self.sim.k, 1)
+
+    def run(self, k: int, m: int) -> None:
+        """Run the block for steps ``k … k + m − 1`` (time advances with them when it holds ``physics``);
+        reports battery cut-offs and runs the guard's full check in between, as the separate stages do."""
+        sim = self.sim
+        bits, args, physics = self.bits, self.args, self.physics
+        while m > 0:
+            r = drone_block(bits, k, m, *args)
+            done = r >> 2
+            if physics:
+                sim.t = (k + done) * sim.dt
+            if r & 3:
+                sim.k = k + done - 1  # the step whose battery / guard asks for Python
+                if r & CUT:
+                    sim._report_cutoffs()
+                if r & GUARD_FAIL:
+                    sim.guard.check()  # raises NonFiniteStateError, or notes a harmless MuJoCo warning
+            k += done
+            m -= done
