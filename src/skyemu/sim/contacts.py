@@ -17,13 +17,16 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
+import mujoco
 import numpy as np
 
 from skyemu.model.world import GeomKind
+from skyemu.sim.fastbook import contacts_quiet
 from skyemu.sim.state import WorldState
 
 LANDING_SPEED = 1.5  #: m/s; slower touchdowns on ground/pads are landings
 REARM_S = 1.0  #: s a (drone, body) pair must be apart before a new contact counts as a new collision
+_ASLEEP = int(mujoco.mjtSleepState.mjS_ASLEEP)
 
 
 class ContactMonitor:
@@ -48,6 +51,10 @@ class ContactMonitor:
 
     def update(self, t: float) -> None:
         """Refresh ``in_contact`` and emit collision events for new contacts."""
+        st = self.state
+        if st.data.ncon == 0 and not self.active:  # nothing touches: one compiled call (no NumPy temporaries)
+            contacts_quiet(st.body_awake, _ASLEEP, self.in_contact, self.prev_vel, st.vel_w)
+            return
         try:
             self._scan(t)
         finally:

@@ -61,3 +61,16 @@ def track(
         sp = math.sqrt(vel[i, 0] ** 2 + vel[i, 1] ** 2 + vel[i, 2] ** 2)
         if sp > vmax[j]:
             vmax[j] = sp
+
+
+@nb.njit(cache=True)
+def contacts_quiet(
+    body_awake: np.ndarray, asleep: int, in_contact: np.ndarray, prev_vel: np.ndarray, vel: np.ndarray
+) -> None:
+    """The contact scan of a step without any MuJoCo contact (and no collision pair open): a drone is in
+    contact only while MuJoCo keeps it asleep (``body_awake[i] == asleep``); then the velocity of this scan
+    is kept for the next one. Args: body_awake (D,) int (MuJoCo sleep state); in_contact (D,) bool
+    (written); prev_vel (D, 3) m/s (written from vel (D, 3) m/s)."""
+    for i in range(in_contact.shape[0]):
+        in_contact[i] = body_awake[i] == asleep
+        prev_vel[i, 0], prev_vel[i, 1], prev_vel[i, 2] = vel[i, 0], vel[i, 1], vel[i, 2]

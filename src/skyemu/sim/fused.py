@@ -113,63 +113,88 @@ def guard_ok(
     return _all_finite(thrust) and _all_finite(target)
 
 
+#: rows of the block's address table (:meth:`Block.table`): each array as (address, rows, columns)
+(
+    T_P, T_B, T_K, T_QPOS, T_QVEL, T_TARGET, T_PAYLOAD, T_ARMED, T_CONTROLLED, T_IN_CONTACT, T_CUT, T_MEM,
+    T_THRUST_SP, T_OMEGA_ROTOR, T_THRUST, T_XFRC, T_AIR, T_V_IND, T_ENERGY, T_SOC, T_POWER, T_VOLTAGE, T_OCV,
+    T_PREV, T_DIST, T_VMAX, T_WARN, T_MJ_TOTAL, T_FLOATS,
+) = range(29)  # fmt: skip
+N_ARRAYS = 29
+#: rows of the table after the arrays: integers
+T_RATES, T_FLAGS, T_MUJOCO = N_ARRAYS, N_ARRAYS + 1, N_ARRAYS + 2  # (every_c, every_b), (par, ground
+N_TABLE = N_ARRAYS + 3  # effect), (mj_step address, mjModel*, mjData*); T_FLOATS: g, dt, arm distance, rest
+
+
+@intrinsic
+def _voidptr(typingctx, addr):  # type: ignore[no-untyped-def]
+    """The integer ``addr`` as a ``void*`` (for ``numba.carray``)."""
+    sig = types.voidptr(types.intp)
+
+    def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+        return builder.inttoptr(args[0], context.get_value_type(types.voidptr))
+
+    return sig, codegen
+
+
+@nb.njit(cache=True, inline="always")
+def _f2(tab: np.ndarray, r: int) -> np.ndarray:
+    """The float64 matrix of table row ``r``."""
+    return nb.carray(_voidptr(tab[r, 0]), (tab[r, 1], tab[r, 2]), np.float64)
+
+
+@nb.njit(cache=True, inline="always")
+def _f1(tab: np.ndarray, r: int) -> np.ndarray:
+    """The float64 vector of table row ``r``."""
+    return nb.carray(_voidptr(tab[r, 0]), tab[r, 1], np.float64)
+
+
+@nb.njit(cache=True, inline="always")
+def _b1(tab: np.ndarray, r: int) -> np.ndarray:
+    """The bool vector of table row ``r``."""
+    return nb.carray(_voidptr(tab[r, 0]), tab[r, 1], np.bool_)
+
+
 @nb.njit(cache=True)
 def drone_block(
     bits: int,
     k0: int,
     m: int,
-    every_c: int,
-    every_b: int,
-    par: bool,
-    mj_step: int,
-    mj_m: int,
-    mj_d: int,
-    P: np.ndarray,
-    B: np.ndarray,
-    K: np.ndarray,
-    g: float,
-    dt: float,
-    ground_effect: bool,
-    pos: np.ndarray,
-    quat: np.ndarray,
-    vel: np.ndarray,
-    omega: np.ndarray,
-    target: np.ndarray,
-    payload: np.ndarray,
-    armed: np.ndarray,
-    controlled: np.ndarray,
-    in_contact: np.ndarray,
-    cut: np.ndarray,
-    mem: np.ndarray,
-    thrust_sp: np.ndarray,
-    omega_rotor: np.ndarray,
-    thrust: np.ndarray,
-    xfrc: np.ndarray,
-    air_w: np.ndarray,
-    v_induced: np.ndarray,
-    energy: np.ndarray,
-    soc: np.ndarray,
-    power: np.ndarray,
-    voltage: np.ndarray,
-    ocv: np.ndarray,
-    prev: np.ndarray,
-    dist: np.ndarray,
-    vmax: np.ndarray,
-    qpos: np.ndarray,
-    qvel: np.ndarray,
-    warn_number: np.ndarray,
-    mj_total: np.ndarray,
-    arm_distance: float,
-    rest_speed: float,
+    tab: np.ndarray,
 ) -> int:
     """Run the slots named by ``bits`` for steps ``k0 … k0 + m − 1``, each at its rate (control every
     ``every_c`` steps, arming / ledger / guard every ``every_b``), in the tick's order, with the same kernels
     and arguments as the separate stages of :class:`~skyemu.sim.simulation.Simulation`.
 
-    Stops after the step in which a battery reached its cut-off (``CUT``: its events are reported in
-    Python) or the guard's quick test failed (``GUARD_FAIL``: the guard's full check runs in Python).
-    Returns ``steps_done · 4 + status``. Array shapes and units as in the kernels called (D drones)."""
-    nd = pos.shape[0]
+    The arrays come as an address table ``tab`` (N_TABLE, 3) int64 — (address, rows, columns) per ``T_*`` row,
+    :meth:`Block.table` — so that the call costs one argument's dispatch instead of thirty. Stops after the
+    step in which a battery reached its cut-off (``CUT``: its events are reported in Python) or the guard's
+    quick test failed (``GUARD_FAIL``: the guard's full check runs in Python). Returns
+    ``steps_done · 4 + status``. Shapes and units as in the kernels called (D drones)."""
+    every_c, every_b = tab[T_RATES, 0], tab[T_RATES, 1]
+    par, ground_effect = tab[T_FLAGS, 0] != 0, tab[T_FLAGS, 1] != 0
+    mj_step, mj_m, mj_d = tab[T_MUJOCO, 0], tab[T_MUJOCO, 1], tab[T_MUJOCO, 2]
+    fl = _f1(tab, T_FLOATS)
+    g, dt, arm_distance, rest_speed = fl[0], fl[1], fl[2], fl[3]
+    P, B, K = _f2(tab, T_P), _f2(tab, T_B), _f1(tab, T_K)
+    nd = P.shape[0]
+    qpos_all, qvel_all = _f1(tab, T_QPOS), _f1(tab, T_QVEL)
+    qpos = qpos_all[: 7 * nd].reshape((nd, 7))
+    qvel = qvel_all[: 6 * nd].reshape((nd, 6))
+    pos, quat, vel, omega = qpos[:, 0:3], qpos[:, 3:7], qvel[:, 0:3], qvel[:, 3:6]
+    target, payload = _f2(tab, T_TARGET), _f1(tab, T_PAYLOAD)
+    armed, controlled, in_contact, cut = (
+        _b1(tab, T_ARMED),
+        _b1(tab, T_CONTROLLED),
+        _b1(tab, T_IN_CONTACT),
+        _b1(tab, T_CUT),
+    )
+    mem, thrust_sp, omega_rotor = _f2(tab, T_MEM), _f2(tab, T_THRUST_SP), _f2(tab, T_OMEGA_ROTOR)
+    thrust, xfrc, air_w = _f2(tab, T_THRUST), _f2(tab, T_XFRC), _f2(tab, T_AIR)
+    v_induced, energy, soc = _f1(tab, T_V_IND), _f1(tab, T_ENERGY), _f1(tab, T_SOC)
+    power, voltage, ocv = _f1(tab, T_POWER), _f1(tab, T_VOLTAGE), _f1(tab, T_OCV)
+    prev, dist, vmax = _f2(tab, T_PREV), _f1(tab, T_DIST), _f1(tab, T_VMAX)
+    warn_number = nb.carray(_voidptr(tab[T_WARN, 0]), (tab[T_WARN, 1], tab[T_WARN, 2]), np.int32)[:, 1]
+    mj_total = nb.carray(_voidptr(tab[T_MJ_TOTAL, 0]), tab[T_MJ_TOTAL, 1], np.int64)
     dtc = every_c * dt
     tgt = target[:nd]
     for s in range(m):
@@ -249,7 +274,7 @@ def drone_block(
         if (
             bits & GUARD
             and beh
-            and not guard_ok(warn_number, mj_total, qpos, qvel, thrust, soc, power, target)
+            and not guard_ok(warn_number, mj_total, qpos_all, qvel_all, thrust, soc, power, target)
         ):
             status |= GUARD_FAIL
         if status:
@@ -277,51 +302,34 @@ class Block:
         st = sim.state
         d = st.data
         nd = sim.model.n_drones
-        self.args = (
-            sim.control_every,
-            sim.behavior_every,
-            nd >= PARALLEL_MIN,
-            mj_step_address() if self.physics else 0,
-            int(sim.model.mj._address),
-            int(d._address),
-            st.P,
-            st.B,
-            sim.gains,
-            float(sim.g),
-            float(sim.dt),
-            bool(sim.ground_effect),
-            st.pos_w,
-            st.quat_w,
-            st.vel_w,
-            st.omega_b,
-            st.target,
-            st.payload_kg,
-            st.armed,
-            st.controlled,
-            sim.contacts.in_contact,
-            sim._cut_reported,
-            st.vel_int,
-            st.thrust_sp,
-            st.omega_rotor,
-            st.thrust,
-            st.xfrc,
-            sim.wind.air_w,
-            st.v_induced,
-            st.energy_used_j,
-            st.soc,
-            st.power_watt,
-            st.voltage_v,
-            OCV_SOC,
-            sim.ledger._prev,
-            sim.ledger.distance_m,
-            sim.ledger.max_speed,
-            d.qpos,
-            d.qvel,
-            d.warning.number,
-            sim.guard.mj_total,
-            ARM_DISTANCE,
-            REST_SPEED,
-        )
+        if nd:
+            assert st.pos_w.base is not None and d.qpos.flags.c_contiguous  # the views the table rebuilds
+        # (array, rows, columns) per T_* row; the arrays are allocated once and written in place (never
+        # rebound), so their addresses hold for the run; ``self.keep`` keeps them alive with the block
+        arrays: list[np.ndarray] = [
+            st.P, st.B, sim.gains, d.qpos, d.qvel, st.target, st.payload_kg, st.armed, st.controlled,
+            sim.contacts.in_contact, sim._cut_reported, st.vel_int, st.thrust_sp, st.omega_rotor, st.thrust,
+            st.xfrc, sim.wind.air_w, st.v_induced, st.energy_used_j, st.soc, st.power_watt, st.voltage_v,
+            OCV_SOC, sim.ledger._prev, sim.ledger.distance_m, sim.ledger.max_speed, d.warning.number,
+            sim.guard.mj_total, np.array([float(sim.g), float(sim.dt), ARM_DISTANCE, REST_SPEED]),
+        ]  # fmt: skip
+        assert len(arrays) == N_ARRAYS
+        tab = np.zeros((N_TABLE, 3), dtype=np.int64)
+        for r, a in enumerate(arrays):
+            if r == T_WARN:  # int32 view of (lastinfo, number) records: the table holds the records
+                base = a.base if a.base is not None else a
+                assert a.strides[0] == 8 and a.dtype == np.int32
+                tab[r] = (a.ctypes.data - 4, a.shape[0], 2)
+                self.warn_base = base
+                continue
+            assert a.flags.c_contiguous, r
+            tab[r] = (a.ctypes.data, a.shape[0], a.shape[1] if a.ndim > 1 else 1)
+        self.keep = arrays
+        self.table = tab
+        tab[T_RATES] = (sim.control_every, sim.behavior_every, 0)
+        tab[T_FLAGS] = (nd >= PARALLEL_MIN, bool(sim.ground_effect), 0)
+        tab[T_MUJOCO] = (mj_step_address() if self.physics else 0, sim.model.mj._address, d._address)
+        self.args = (tab,)
 
     def due(self, k: int) -> bool:
         """Whether any of the block's slots runs at step ``k``."""

@@ -79,6 +79,7 @@ T = TypeVar("T")
 if TYPE_CHECKING:
     from skyemu.sim.vehicles import Vehicles
 
+_NOOP_UPDATE = behaviors.Behavior.update  #: the base class's update (does nothing)
 ARM_DISTANCE = 0.25  #: m; a grounded drone arms when its target is farther than this
 REST_SPEED = 0.3  #: m/s; a grounded drone slower than this with a near target disarms
 
@@ -376,9 +377,13 @@ class Simulation:
     def _stage_behaviors(self) -> None:
         dtb = self.behavior_every * self.dt
         manual = self.state.manual
+        anyone = np.count_nonzero(manual) > 0  # behaviours do not write ``manual``: once per call (and
+        # count_nonzero costs a quarter of .any() on a small array)
+        t = self.t
         for b in self.behaviors:
-            if not (b.moves_target and manual.any()):
-                b.update(self.t, dtb)
+            if not (anyone and b.moves_target):
+                if type(b).update is not _NOOP_UPDATE:  # e.g. DronePIDControlled: nothing to do per tick
+                    b.update(t, dtb)
                 continue
             own = manual[b.idx]
             if own.all():
