@@ -6,7 +6,10 @@ Prints a JSON list, one object per N: ``name``, ``n``, ``drone_steps_per_s``, ``
 first compile of a large fleet is slow — MuJoCo's model building is quadratic, ≈ 250 s at N = 10 000 —
 later ones load the compiled-world cache, :mod:`skyemu.model.cache`). Each configuration is run
 ``--repeat`` times (default 3) and the median is reported. ``--profile`` adds ``profile``: CPU µs per tick
-of every stage, and wall µs per step of MuJoCo's own timers (``mj_*``), in one extra run. Usage:
+of every stage run one by one (the unfused tick), and wall µs per step of MuJoCo's own timers (``mj_*``), in
+one extra run; ``profile_fused``: CPU µs per tick of what the fused tick runs (each Python stage and each
+compiled block of :mod:`skyemu.sim.fused`, named by the slots it holds), in another. ``threads``:
+numba's thread count (set ``NUMBA_NUM_THREADS=1`` to compare one core with two). Usage:
 ``python benchmarks/flight.py [--n 1,100,1000,10000] [--seconds S] [--profile]``
 (N = 10 000 flies 0.5 simulated s per run by default).
 """
@@ -21,6 +24,7 @@ import statistics
 import time
 
 import mujoco
+import numba
 
 from skyemu.scenario import from_dict
 from skyemu.sim import Simulation
@@ -118,6 +122,49 @@ def profile(n: int, sim_seconds: float) -> dict[str, float]:
     return out
 
 
+def profile_fused(n: int, sim_seconds: float) -> dict[str, float]:
+    """CPU µs per tick of each item of the fused tick (Python stages, compiled blocks), after 1 s."""
+    from skyemu.sim.fused import Block
+
+    scn, _ = from_dict(scenario(n))
+    sim = Simulation(scn, record=False)
+    sim.step(int(1.0 / sim.dt))
+    steps = round(sim_seconds / sim.dt)
+    acc: collections.Counter[str] = collections.Counter()
+
+    def name(f: object) -> str:
+        if isinstance(f, Block):
+            return "block[" + "+".join(f.names) + "]"
+        return getattr(f, "__name__", type(f).__name__).removeprefix("_stage_")
+
+    t_all = time.thread_time()
+    left = steps
+    while left > 0:
+        k = sim.k
+        pre, block, m, post = sim._plan_entry(k)
+        for f in pre:
+            t0 = time.thread_time()
+            f()
+            acc[name(f)] += time.thread_time() - t0
+        if block is not None:
+            m = min(m, left)
+            t0 = time.thread_time()
+            block.run(k, m)
+            acc[name(block)] += time.thread_time() - t0
+            sim.k = k + m - 1
+            for f in post:
+                t0 = time.thread_time()
+                f()
+                acc[name(f)] += time.thread_time() - t0
+        sim.k = k + m
+        left -= m
+    total = time.thread_time() - t_all
+    out = {k: round(v / steps * 1e6, 2) for k, v in acc.items()}
+    out["loop_and_timers"] = round((total - sum(acc.values())) / steps * 1e6, 2)
+    sim.close()
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--n", default="1,10,100,1000", help="comma-separated fleet sizes, e.g. 1,100,10000")
@@ -143,9 +190,11 @@ def main() -> None:
             "sim_s": sim_s,
             "compile_s": round(statistics.median(r[2] for r in runs), 2),
             "repeat": a.repeat,
+            "threads": numba.get_num_threads(),
         }
         if a.profile:
             row["profile"] = profile(n, secs)
+            row["profile_fused"] = profile_fused(n, secs)
         out.append(row)
     print(json.dumps(out, indent=1))
 
