@@ -120,7 +120,7 @@ def test_parallel_kernels_are_deterministic():
     try:
         numba.set_num_threads(1)
         one = _run(scn, [200], True)
-        numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+        numba.set_num_threads(threads)  # all cores unless NUMBA_NUM_THREADS says otherwise
         many = _run(scn, [200], True)
     finally:
         numba.set_num_threads(threads)

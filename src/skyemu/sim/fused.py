@@ -25,7 +25,8 @@ from __future__ import annotations
 import ctypes
 import glob
 import os
-from typing import TYPE_CHECKING
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
 
 import mujoco
 import numba as nb
@@ -33,6 +34,7 @@ import numpy as np
 from llvmlite import ir
 from numba.core import types
 from numba.extending import intrinsic
+from numba.np.numpy_support import carray
 
 from skyemu.control.multirotor import cascade, cascade_par
 from skyemu.dynamics.battery import battery_step, battery_step_par
@@ -64,8 +66,7 @@ def mj_step_address() -> int:
         return 0
 
 
-@intrinsic
-def _call_ptr2(typingctx, fn, a, b):  # type: ignore[no-untyped-def]
+def _call_ptr2_typer(typingctx, fn, a, b):  # type: ignore[no-untyped-def]
     """Call the C function ``void fn(void*, void*)`` at address ``fn`` with the addresses ``a``, ``b``."""
     sig = types.void(types.intp, types.intp, types.intp)
 
@@ -77,6 +78,9 @@ def _call_ptr2(typingctx, fn, a, b):  # type: ignore[no-untyped-def]
         return context.get_dummy_value()
 
     return sig, codegen
+
+
+_call_ptr2: Callable[[int, int, int], None] = intrinsic(_call_ptr2_typer)  # type: ignore[assignment]
 
 
 @nb.njit(cache=True)
@@ -125,8 +129,7 @@ T_RATES, T_FLAGS, T_MUJOCO = N_ARRAYS, N_ARRAYS + 1, N_ARRAYS + 2  # (every_c, e
 N_TABLE = N_ARRAYS + 3  # effect), (mj_step address, mjModel*, mjData*); T_FLOATS: g, dt, arm distance, rest
 
 
-@intrinsic
-def _voidptr(typingctx, addr):  # type: ignore[no-untyped-def]
+def _voidptr_typer(typingctx, addr):  # type: ignore[no-untyped-def]
     """The integer ``addr`` as a ``void*`` (for ``numba.carray``)."""
     sig = types.voidptr(types.intp)
 
@@ -136,22 +139,25 @@ def _voidptr(typingctx, addr):  # type: ignore[no-untyped-def]
     return sig, codegen
 
 
+_voidptr: Callable[[int], Any] = intrinsic(_voidptr_typer)  # type: ignore[assignment]
+
+
 @nb.njit(cache=True, inline="always")
 def _f2(tab: np.ndarray, r: int) -> np.ndarray:
     """The float64 matrix of table row ``r``."""
-    return nb.carray(_voidptr(tab[r, 0]), (tab[r, 1], tab[r, 2]), np.float64)
+    return carray(_voidptr(tab[r, 0]), (tab[r, 1], tab[r, 2]), np.float64)
 
 
 @nb.njit(cache=True, inline="always")
 def _f1(tab: np.ndarray, r: int) -> np.ndarray:
     """The float64 vector of table row ``r``."""
-    return nb.carray(_voidptr(tab[r, 0]), tab[r, 1], np.float64)
+    return carray(_voidptr(tab[r, 0]), tab[r, 1], np.float64)
 
 
 @nb.njit(cache=True, inline="always")
 def _b1(tab: np.ndarray, r: int) -> np.ndarray:
     """The bool vector of table row ``r``."""
-    return nb.carray(_voidptr(tab[r, 0]), tab[r, 1], np.bool_)
+    return carray(_voidptr(tab[r, 0]), tab[r, 1], np.bool_)
 
 
 @nb.njit(cache=True)
@@ -193,8 +199,8 @@ def drone_block(
     v_induced, energy, soc = _f1(tab, T_V_IND), _f1(tab, T_ENERGY), _f1(tab, T_SOC)
     power, voltage, ocv = _f1(tab, T_POWER), _f1(tab, T_VOLTAGE), _f1(tab, T_OCV)
     prev, dist, vmax = _f2(tab, T_PREV), _f1(tab, T_DIST), _f1(tab, T_VMAX)
-    warn_number = nb.carray(_voidptr(tab[T_WARN, 0]), (tab[T_WARN, 1], tab[T_WARN, 2]), np.int32)[:, 1]
-    mj_total = nb.carray(_voidptr(tab[T_MJ_TOTAL, 0]), tab[T_MJ_TOTAL, 1], np.int64)
+    warn_number = carray(_voidptr(tab[T_WARN, 0]), (tab[T_WARN, 1], tab[T_WARN, 2]), np.int32)[:, 1]
+    mj_total = carray(_voidptr(tab[T_MJ_TOTAL, 0]), tab[T_MJ_TOTAL, 1], np.int64)
     dtc = every_c * dt
     tgt = target[:nd]
     for s in range(m):
