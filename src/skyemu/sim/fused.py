@@ -49,21 +49,42 @@ if TYPE_CHECKING:
 ARMING, LEDGER, CONTROL, ROTORS, PHYSICS, BATTERY, GUARD = 1, 2, 4, 8, 16, 32, 64
 #: status bits of :func:`drone_block`'s return value (low two bits; the rest is the steps done)
 CUT, GUARD_FAIL = 1, 2
+_MJ_STEP = mujoco.mj_step
+_KERNELS = {"arm": arm, "track": track, "cascade": cascade, "rotor_forces": rotor_forces,
+            "battery_step": battery_step}  # fmt: skip
 FUSE_PHYSICS_MAX = 64  #: drones; up to this fleet size a block calls ``mj_step`` itself
 PARALLEL_MIN = 256  #: drones; from this fleet size the per-drone kernels run on all cores
 MAX_CHUNK = 1000  #: steps; the longest run of steps one block call covers
 
 
+def same_kernels(**fns: object) -> bool:
+    """Whether each named function is the kernel a block calls (``mj_step``: the bindings' ``mujoco.mj_step``,
+    whose C function a block calls directly, and that function's address is found)."""
+    for name, fn in fns.items():
+        if name == "mj_step":
+            if fn is not _MJ_STEP or not mj_step_address():
+                return False
+        elif fn is not _KERNELS[name]:
+            return False
+    return True
+
+
 def mj_step_address() -> int:
     """Address of MuJoCo's C ``mj_step`` in the ``libmujoco`` the bindings loaded; 0 when not found."""
-    libs = sorted(glob.glob(os.path.join(os.path.dirname(mujoco.__file__), "libmujoco.so*")))
-    if not libs:
-        return 0
-    try:
-        lib = ctypes.CDLL(libs[-1])
-        return int(ctypes.cast(lib.mj_step, ctypes.c_void_p).value or 0)
-    except OSError:
-        return 0
+    global _MJ_STEP_ADDRESS
+    if _MJ_STEP_ADDRESS is None:
+        _MJ_STEP_ADDRESS = 0
+        libs = sorted(glob.glob(os.path.join(os.path.dirname(mujoco.__file__), "libmujoco.so*")))
+        if libs:
+            try:
+                lib = ctypes.CDLL(libs[-1])
+                _MJ_STEP_ADDRESS = int(ctypes.cast(lib.mj_step, ctypes.c_void_p).value or 0)
+            except (OSError, AttributeError):
+                pass
+    return _MJ_STEP_ADDRESS
+
+
+_MJ_STEP_ADDRESS: int | None = None
 
 
 def _call_ptr2_typer(typingctx, fn, a, b):  # type: ignore[no-untyped-def]

@@ -575,18 +575,30 @@ class Simulation:
         return self._plan
 
     def _fusable(self) -> dict[str, tuple[int, Callable[[], None]]]:
-        """Slots that a fused block may run: name -> (bit, the core's function that fills it)."""
-        out: dict[str, tuple[int, Callable[[], None]]] = {
-            "arming": (fused.ARMING, self._stage_arming),
-            "control": (fused.CONTROL, self._stage_control),
-            "rotors": (fused.ROTORS, self._stage_rotors),
-            "battery": (fused.BATTERY, self._stage_battery),
-        }
+        """Slots that a fused block may run: name -> (bit, the core's function that fills it). A slot whose
+        kernel was swapped for another function (a test's monkeypatch of this module's ``battery_step``,
+        say) is not: its Python stage calls what is there."""
+        from skyemu.sim import ledger as ledger_module
+
+        same = fused.same_kernels
+        out: dict[str, tuple[int, Callable[[], None]]] = {}
+
+        def core(slot_name: str, bit: int, method: str, kernels: bool) -> None:
+            fn = getattr(type(self), method)
+            if kernels and fn is _CORE_STAGES.get(method):  # not overridden or patched
+                out[slot_name] = (bit, getattr(self, method))
+
+        core("arming", fused.ARMING, "_stage_arming", same(arm=arm))
+        core("control", fused.CONTROL, "_stage_control", same(cascade=cascade))
+        core("rotors", fused.ROTORS, "_stage_rotors", same(rotor_forces=rotor_forces))
+        core("battery", fused.BATTERY, "_stage_battery", same(battery_step=battery_step))
+        small = self.model.n_drones <= fused.FUSE_PHYSICS_MAX
+        core("physics", fused.PHYSICS, "_stage_physics", small and same(mj_step=mujoco.mj_step))
         if self.model.n == self.model.n_drones:  # the ledger and guard of cars stay in Python
-            out["ledger"] = (fused.LEDGER, self.ledger.track)
-            out["guard"] = (fused.GUARD, self.guard.check)
-        if self.model.n_drones <= fused.FUSE_PHYSICS_MAX and fused.mj_step_address():
-            out["physics"] = (fused.PHYSICS, self._stage_physics)
+            if same(track=ledger_module.track) and type(self.ledger).track is _LEDGER_TRACK:
+                out["ledger"] = (fused.LEDGER, self.ledger.track)
+            if type(self.guard).check is _GUARD_CHECK:
+                out["guard"] = (fused.GUARD, self.guard.check)
         return out
 
     def _noop(self, s: Stage) -> bool:
@@ -779,6 +791,15 @@ class Simulation:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+#: the core's stage functions as defined here (a fused block stands only for these, not for a replacement)
+_CORE_STAGES = {
+    name: Simulation.__dict__[name]
+    for name in ("_stage_arming", "_stage_control", "_stage_rotors", "_stage_battery", "_stage_physics")
+}
+_LEDGER_TRACK = Ledger.track
+_GUARD_CHECK = FiniteGuard.check
 
 
 def _close_quietly(ref: weakref.ref) -> None:
