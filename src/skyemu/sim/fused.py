@@ -37,13 +37,18 @@ from numba.extending import intrinsic
 from numba.np.numpy_support import carray
 
 from skyemu.control.multirotor import cascade, cascade_par
-from skyemu.dynamics.battery import battery_step, battery_step_par
+from skyemu.dynamics.battery import OCV_SOC, battery_step, battery_step_par
 from skyemu.dynamics.rotors import rotor_forces, rotor_forces_par
 from skyemu.model.arrays import B_CUTOFF_SOC
 from skyemu.sim.fastbook import arm, track
 
 if TYPE_CHECKING:
     from skyemu.sim.simulation import Simulation, Stage
+
+# numba's OpenMP workers sleep between parallel regions instead of spinning: on a machine whose cores are
+# shared with other jobs a spinning worker holds a core the main thread needs (measured at N = 1000 on the
+# loaded 2-core VM: 2 threads took 14x the serial time with spinning workers, 0.65x with sleeping ones)
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 #: bits of :func:`drone_block`'s ``bits``: which slots the block runs
 ARMING, LEDGER, CONTROL, ROTORS, PHYSICS, BATTERY, GUARD = 1, 2, 4, 8, 16, 32, 64
@@ -198,7 +203,7 @@ def drone_block(
     quick test failed (``GUARD_FAIL``: the guard's full check runs in Python). Returns
     ``steps_done · 4 + status``. Shapes and units as in the kernels called (D drones)."""
     every_c, every_b = tab[T_RATES, 0], tab[T_RATES, 1]
-    par, ground_effect = tab[T_FLAGS, 0] != 0, tab[T_FLAGS, 1] != 0
+    ground_effect = tab[T_FLAGS, 1] != 0
     mj_step, mj_m, mj_d = tab[T_MUJOCO, 0], tab[T_MUJOCO, 1], tab[T_MUJOCO, 2]
     fl = _f1(tab, T_FLOATS)
     g, dt, arm_distance, rest_speed = fl[0], fl[1], fl[2], fl[3]
@@ -245,57 +250,31 @@ def drone_block(
         if bits & LEDGER and beh:
             track(pos, vel, 0, prev, dist, vmax)
         if bits & CONTROL and j % every_c == 0:
-            if par:
-                cascade_par(P, K, g, dtc, pos, quat, vel, omega, tgt, payload, armed, mem, thrust_sp)
-            else:
-                cascade(P, K, g, dtc, pos, quat, vel, omega, tgt, payload, armed, mem, thrust_sp)
+            cascade(P, K, g, dtc, pos, quat, vel, omega, tgt, payload, armed, mem, thrust_sp)
         if bits & ROTORS:
-            if par:
-                rotor_forces_par(
-                    P, dt, thrust_sp, omega_rotor, pos, quat, vel, omega, air_w, ground_effect, thrust, xfrc
-                )
-            else:
-                rotor_forces(
-                    P, dt, thrust_sp, omega_rotor, pos, quat, vel, omega, air_w, ground_effect, thrust, xfrc
-                )
+            rotor_forces(
+                P, dt, thrust_sp, omega_rotor, pos, quat, vel, omega, air_w, ground_effect, thrust, xfrc
+            )
         if bits & PHYSICS:
             _call_ptr2(mj_step, mj_m, mj_d)
         status = 0
         if bits & BATTERY:
-            if par:
-                n_cut = battery_step_par(
-                    B,
-                    dt,
-                    thrust,
-                    omega_rotor,
-                    quat,
-                    vel,
-                    air_w,
-                    armed,
-                    v_induced,
-                    energy,
-                    soc,
-                    power,
-                    voltage,
-                    ocv,
-                )
-            else:
-                n_cut = battery_step(
-                    B,
-                    dt,
-                    thrust,
-                    omega_rotor,
-                    quat,
-                    vel,
-                    air_w,
-                    armed,
-                    v_induced,
-                    energy,
-                    soc,
-                    power,
-                    voltage,
-                    ocv,
-                )
+            n_cut = battery_step(
+                B,
+                dt,
+                thrust,
+                omega_rotor,
+                quat,
+                vel,
+                air_w,
+                armed,
+                v_induced,
+                energy,
+                soc,
+                power,
+                voltage,
+                ocv,
+            )
             if n_cut > 0:
                 status |= CUT
         if (
@@ -317,7 +296,6 @@ class Block:
     """
 
     def __init__(self, sim: Simulation, bits: int, stages: list[Stage]) -> None:
-        from skyemu.dynamics.battery import OCV_SOC
         from skyemu.sim.simulation import ARM_DISTANCE, REST_SPEED
 
         self.sim = sim
@@ -326,6 +304,7 @@ class Block:
         self.names = [s.name for s in stages]
         self.every = [s.every for s in stages]
         self.physics = bool(bits & PHYSICS)
+        self.par = sim.model.n_drones >= PARALLEL_MIN  #: per-drone kernels on all cores (:meth:`_run_par`)
         st = sim.state
         d = st.data
         nd = sim.model.n_drones
@@ -358,6 +337,54 @@ class Block:
         tab[T_MUJOCO] = (mj_step_address() if self.physics else 0, sim.model.mj._address, d._address)
         self.args = (tab,)
 
+    def _run_par(self, k0: int, m: int) -> int:
+        """:func:`drone_block` for large fleets, with the per-drone kernels on all cores: the same kernels in
+        the same order, called from here (a cached compiled caller of ``parallel=True`` kernels is not safe
+        to reload from numba's cache; at this fleet size the calls' dispatch is negligible)."""
+        sim, st, bits = self.sim, self.sim.state, self.bits
+        ce, be, dt, g = sim.control_every, sim.behavior_every, sim.dt, sim.g
+        air, gd = sim.wind.air_w, st.data
+        for s in range(m):
+            j = k0 + s
+            beh = j % be == 0
+            if bits & ARMING and beh:
+                sim._stage_arming()
+            if bits & LEDGER and beh:
+                track(st.pos_w, st.vel_w, 0, sim.ledger._prev, sim.ledger.distance_m, sim.ledger.max_speed)
+            if bits & CONTROL and j % ce == 0:
+                nd = sim.model.n_drones
+                cascade_par(st.P, sim.gains, g, ce * dt, st.pos_w, st.quat_w, st.vel_w, st.omega_b,
+                            st.target[:nd], st.payload_kg, st.armed, st.vel_int, st.thrust_sp)  # fmt: skip
+            if bits & ROTORS:
+                rotor_forces_par(st.P, dt, st.thrust_sp, st.omega_rotor, st.pos_w, st.quat_w, st.vel_w,
+                                 st.omega_b, air, sim.ground_effect, st.thrust, st.xfrc)  # fmt: skip
+            if bits & PHYSICS:
+                mujoco.mj_step(sim.model.mj, gd)
+            status = 0
+            if bits & BATTERY and battery_step_par(
+                st.B, dt, st.thrust, st.omega_rotor, st.quat_w, st.vel_w, air, st.armed, st.v_induced,
+                st.energy_used_j, st.soc, st.power_watt, st.voltage_v, OCV_SOC,
+            ):  # fmt: skip
+                status |= CUT
+            if (
+                bits & GUARD
+                and beh
+                and not guard_ok(
+                    gd.warning.number,
+                    sim.guard.mj_total,
+                    gd.qpos,
+                    gd.qvel,
+                    st.thrust,
+                    st.soc,
+                    st.power_watt,
+                    st.target,
+                )
+            ):
+                status |= GUARD_FAIL
+            if status:
+                return (s + 1) * 4 + status
+        return m * 4
+
     def due(self, k: int) -> bool:
         """Whether any of the block's slots runs at step ``k``."""
         return any(k % e == 0 for e in self.every)
@@ -372,7 +399,7 @@ class Block:
         sim = self.sim
         bits, args, physics = self.bits, self.args, self.physics
         while m > 0:
-            r = drone_block(bits, k, m, *args)
+            r = self._run_par(k, m) if self.par else drone_block(bits, k, m, *args)
             done = r >> 2
             if physics:
                 sim.t = (k + done) * sim.dt
