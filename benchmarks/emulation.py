@@ -216,9 +216,14 @@ def realtime_fleet(n: int, seconds: float) -> dict[str, Any]:
         ping_cmd = ["ping", "-n", "-i", "0.02", "-w", f"{seconds:.0f}", b.fleet["bs1"].ip]
         pinger = exec_in_node(b.fleet[0], ping_cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
                               text=True)  # fmt: skip
+        c0 = b.counters()
         cpu0, w0 = _cpu_s(b.medium.pid), time.monotonic()
         sim.step(round(seconds / sim.dt))
         cpu1, w1 = _cpu_s(b.medium.pid), time.monotonic()
+        c1 = b.counters()
+        medium = {k: int(c1[k].sum() - c0[k].sum()) for k in c1}  # the medium's own counts in the window
+        bs = b.names.index("bs1")
+        rates = b.links.array("rate_mbit_s")[:n, bs]
         st = sim.pacer.stats()
         sent = tr.stats()["sent"]
         pinger.terminate()
@@ -236,7 +241,9 @@ def realtime_fleet(n: int, seconds: float) -> dict[str, Any]:
             "ping_bs_ms_p50": round(pct(rtts, 50), 3) if rtts else None,
             "ping_bs_ms_p99": round(pct(rtts, 99), 3) if rtts else None,
             "ping_loss": round(1 - len(rtts) / n_ping, 3),
-            "medium_cpu_share": round((cpu1 - cpu0) / (w1 - w0), 3),
+            "medium_cpu_share": round((cpu1 - cpu0) / (w1 - w0), 3), "medium": medium,
+            "rate_to_bs_mbit_s": {"min": float(rates.min()), "p50": float(np.median(rates)),
+                                  "max": float(rates.max())},
             "realtime": st["late_ms_p99"] < period_ms}  # fmt: skip
 
 

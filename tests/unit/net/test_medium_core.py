@@ -110,6 +110,42 @@ def test_broadcast_reaches_only_cca_and_passes_per() -> None:
     assert m.counters["lost"][0, 2] == 1 and m.counters["tx"][0, 3] == 0
 
 
+def _arp(src: int, sender_ip: str, target_ip: str, op: int = 1) -> bytes:
+    """An Ethernet ARP frame from node ``src`` (42 bytes): request (op 1) or reply (op 2)."""
+    import socket
+
+    return (BCAST + MACS[src] + b"\x08\x06" + b"\x00\x01\x08\x00\x06\x04" + bytes([0, op]) + MACS[src]
+            + socket.inet_aton(sender_ip) + bytes(6) + socket.inet_aton(target_ip))  # fmt: skip
+
+
+IPS = [f"10.0.0.{i + 1}" for i in range(6)]
+
+
+def test_arp_request_goes_to_its_target_only_but_takes_the_channel_as_a_broadcast() -> None:
+    cca = np.ones((4, 4), bool)
+    cca[0, 3] = False  # node 3 does not hear node 0
+    lt = LinkTable(4, rate_mbit_s=54.0, cca=False)
+    lt.update(cca=cca)
+    m = medium(lt, ips=IPS[:4], timing=MacTiming(backoff="none"))
+    m.on_frame(0, _arp(0, IPS[0], IPS[2]), now=0.0)  # who-has node 2
+    m.on_frame(1, frame(MACS[2], MACS[1], 100), now=0.0)  # waits for the broadcast's airtime
+    due = m.pop_due(1.0)
+    assert [d for _, d, _ in due] == [2, 2]
+    t_bc = MacTiming(backoff="none").broadcast_us(42, 54.0, lambda: 0.5) * 1e-6
+    assert due[0][0] == pytest.approx(t_bc)  # one broadcast on the air ...
+    assert due[1][0] > t_bc  # ... which the other sender deferred to
+    m.on_frame(0, _arp(0, IPS[0], IPS[3]), now=2.0)  # the target does not hear the sender: nobody gets it
+    assert m.pop_due(3.0) == []
+    m.on_frame(0, _arp(0, IPS[0], IPS[0]), now=4.0)  # gratuitous: every node that hears
+    m.on_frame(0, _arp(0, IPS[0], "10.9.9.9"), now=5.0)  # not a node's address: every node that hears
+    m.on_frame(0, frame(BCAST, MACS[0]), now=6.0)  # an IPv4 broadcast: every node that hears
+    assert sorted(d for _, d, _ in m.pop_due(10.0)) == [1, 1, 1, 2, 2, 2]
+    assert m.arp_targeted == 2
+    plain = medium(lt, timing=MacTiming(backoff="none"))  # without the nodes' addresses: a plain broadcast
+    plain.on_frame(0, _arp(0, IPS[0], IPS[2]), now=0.0)
+    assert sorted(d for _, d, _ in plain.pop_due(1.0)) == [1, 2]
+
+
 def test_unknown_destination_counted() -> None:
     m = medium(LinkTable(2))
     m.on_frame(0, frame(b"\x02\x00\x00\x00\x00\x99", MACS[0]), now=0.0)

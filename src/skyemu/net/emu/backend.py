@@ -255,6 +255,7 @@ class EmuBackend:
             capture_db=self.cfg.mac.captureThreshold,
             noise_dbm=[float(x) for x in np.broadcast_to(self.radio.noise_dbm, (k,))],
             domains=[int(x) for x in channel_domains(np.broadcast_to(self.radio.freq_hz, (k,)))],
+            ips=[nd.ip for nd in self.fleet.nodes],
         )
         self.medium = Medium(self.fleet.tap_fds, self.fleet.macs, self.links, mcfg).start(medium_mode, m)
         self.transport = UdpTransport(

@@ -23,7 +23,14 @@ Queues and channel access (airtime fairness, as Linux mac80211's airtime schedul
   attempt; ``reachable[s, d]`` False ⇒ every attempt fails), written to ``d``'s TAP at
   ``tx end + delay_s[s, d]`` if an attempt succeeds; broadcast / multicast — one airtime at the broadcast
   rate, then every node ``j`` with ``cca[s, j]`` gets a copy unless its own PER draw fails (no retries);
-* unicast to a MAC that is no node: counted (``unknown_dst``) and dropped at once.
+* unicast to a MAC that is no node: counted (``unknown_dst``) and dropped at once;
+* an ARP request for the IPv4 address of a node (``MediumConfig.ips``) takes the channel as one broadcast
+  (same airtime, carrier sense and collisions) but is handed only to that node, if it hears the sender:
+  every other node's kernel would drop it (Linux learns no neighbour from a request that does not ask for
+  its own address). Writing each broadcast to every TAP is what limits an emulated fleet: 400 drones
+  resolving the base station at once were 160 000 TAP writes, the replies came later than ARP's 1 s
+  retransmission, the retries made more broadcasts, and the medium never caught up (100 % ping loss).
+  Gratuitous ARP (target = sender) and requests for unknown addresses still reach every node that hears.
 
 Transmissions start at ``max(channel free, frame arrival)`` in monotonic time (a frame's arrival is the
 moment it was read from its TAP, not the loop's wake-up: a frame written while the loop was reading others
@@ -42,6 +49,7 @@ import multiprocessing
 import os
 import select
 import signal
+import socket
 import threading
 import time
 from collections import deque
@@ -84,6 +92,8 @@ class MediumConfig:
             nodes' noise floors, base stations and every attempt).
         capture: the full capture settings (:class:`~skyemu.net.emu.capture.CaptureSpec`); overrides
             ``pcap_path``.
+        ips: IPv4 address of each node (node order): an ARP request for one of them is delivered only to
+            that node (see the module docstring); None: ARP requests reach every node that hears them.
         early_delivery_us: frames due this soon are written immediately.
         batch: frames read from one TAP per wake-up before serving the others.
         counters_flush_s: how often counters are published to :class:`LinkCounters`.
@@ -102,6 +112,7 @@ class MediumConfig:
     seed: int = 0
     pcap_path: str | None = None
     capture: CaptureSpec | None = None
+    ips: Sequence[str] | None = None
     early_delivery_us: float = 20.0
     batch: int = 64
     counters_flush_s: float = 0.1
@@ -158,6 +169,11 @@ class Medium:
         self.counters = counters or LinkCounters(n)
         self.timing = cfg.timing
         self._mac2idx = {bytes(m): i for i, m in enumerate(macs)}
+        if cfg.ips is not None and len(cfg.ips) != n:
+            raise ValueError("ips must have one address per node")
+        #: packed IPv4 address -> node index (ARP requests go to their target only)
+        self._ip2idx = {} if cfg.ips is None else {socket.inet_aton(a): i for i, a in enumerate(cfg.ips)}
+        self.arp_targeted = 0  #: ARP requests handed only to the node they ask for
         doms = list(cfg.domains) if cfg.domains is not None else [0] * n
         if len(doms) != n:
             raise ValueError("domains must have one entry per node")
@@ -254,6 +270,10 @@ class Medium:
                 t["delay_s"].item(s, d), t["wired"].item(s, d), t["rssi_dbm"].item(s, d),
             )  # fmt: skip
         return v
+
+    def _senses(self, s: int, d: int) -> bool:
+        """True if ``d`` hears ``s`` (``cca[s, d]``, same channel, not itself)."""
+        return s != d and bool(self._t["cca"].item(s, d)) and self._dom[s] == self._dom[d]
 
     def _hear(self, s: int) -> list[int]:
         """The nodes that sense ``s`` (``cca[s, j]``, same channel), as a list."""
@@ -396,7 +416,13 @@ class Medium:
             end = start + air_us * 1e-6
             t_data = end - self.timing.duration_us(nbytes, rate) * 1e-6  # broadcast: backoff, DIFS, DATA
             per_row, delay_row, rssi_row = self._row(src)
-            for j in self._hear(src):
+            recv = self._hear(src)
+            if self._ip2idx and nbytes >= 42 and frame[12:14] == b"\x08\x06" and frame[20:22] == b"\x00\x01":
+                tgt = self._ip2idx.get(frame[38:42])  # ARP request: target protocol address
+                if tgt is not None and frame[38:42] != frame[28:32]:  # not gratuitous
+                    self.arp_targeted += 1
+                    recv = [tgt] if self._senses(src, tgt) else []
+            for j in recv:
                 c = self._count(src, j)
                 c[_TX] += 1
                 c[_ATT] += 1
