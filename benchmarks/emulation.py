@@ -293,7 +293,7 @@ def main() -> None:
     args = ap.parse_args()
     results: list[dict[str, Any]] = []
     if args.only_flood:
-        with Run.create(tempfile.mkdtemp(prefix="skyemu-bench-")) as run:
+        with tempfile.TemporaryDirectory(prefix="skyemu-bench-") as tmp, Run.create(tmp) as run:
             results.append(flood_fairness(run, args.flood_rate, 200, 0.02, rt=not args.no_rt))
         json.dump(results, sys.stdout, indent=1)
         sys.stdout.write("\n")
@@ -322,7 +322,7 @@ def main() -> None:
         json.dump(results, sys.stdout, indent=1)
         sys.stdout.write("\n")
         return
-    with Run.create(tempfile.mkdtemp(prefix="skyemu-bench-")) as run:
+    with tempfile.TemporaryDirectory(prefix="skyemu-bench-") as tmp, Run.create(tmp) as run:
         results.append(bench_bringup(run, args.nodes, args.repeats))
         have_ping = shutil.which("ping") is not None
         have_iperf = shutil.which("iperf3") is not None
