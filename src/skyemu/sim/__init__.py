@@ -1,6 +1,7 @@
 """Run: WorldState arrays, the tick pipeline, clocks (fast / real time), recorder, contacts, ledger; the
 run folder (lock, status, recovery: ``runfolder``), crash-safe files (``durable``), the non-finite guard
-(``guard``) and signal handling (``signals``).
+(``guard``), signal handling (``signals``) and the fused tick (``fused``: adjacent core slots in one compiled
+call).
 
 May import scenario, model, dynamics, control, sensors, behaviors, net; never viewer or cli.
 

@@ -33,6 +33,9 @@ sensors, pacing`` when recording
 (``tests/unit/test_tick.py`` pins the list of every shipped scenario). Extensions fill slots with
 :meth:`Simulation.fill` and find each other with :meth:`Simulation.extension` (contracts in
 :mod:`skyemu.ext.contracts`).
+
+Adjacent slots that the core filled with its own functions run as one compiled call (:mod:`skyemu.sim.fused`:
+same kernels, same order, bit-identical state; ``sim.fuse = False`` runs every stage as its own call).
 """
 
 from __future__ import annotations
