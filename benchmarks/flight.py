@@ -1,13 +1,13 @@
 """Flight throughput: N drones flying circles over the procedural city, 250 Hz physics and control.
 
-Prints a JSON list, one object per N: ``name``, ``n``, ``drone_steps_per_s``, ``us_per_drone_step`` (wall;
+Prints a JSON list, one object per N and layout: ``name``, ``n``, ``layout``, ``drone_steps_per_s``, ``us_per_drone_step`` (wall;
 ``cpu_us_per_drone_step``: this process's CPU time, steadier on a shared machine), ``rtf``
 (simulated seconds per wall second), plus ``wall_s``, ``sim_s`` and ``compile_s`` (median world compile: the
 first compile of a large fleet is slow — MuJoCo's model building is quadratic, ≈ 250 s at N = 10 000 —
 later ones load the compiled-world cache, :mod:`skyemu.model.cache`). Each configuration is run
 ``--repeat`` times (default 3) and the median is reported. ``--profile`` adds ``profile``: CPU µs per tick
 of every stage, and wall µs per step of MuJoCo's own timers (``mj_*``), in one extra run. Usage:
-``python benchmarks/flight.py [--n 1,100,1000,10000] [--seconds S] [--profile]``
+``python benchmarks/flight.py [--n 1,100,1000,10000] [--layout grid,jitter] [--seconds S] [--profile]``
 (N = 10 000 flies 0.5 simulated s per run by default).
 """
 
@@ -17,6 +17,7 @@ import argparse
 import collections
 import json
 import math
+import random
 import statistics
 import time
 
@@ -27,21 +28,38 @@ from skyemu.sim import Simulation
 
 SPACING = 6.0  #: m between start pads (drones keep it: all circles are the same, in lockstep)
 PAD_ALTITUDE = 50.0  #: m; helipads on masts above the 40 m roofs
+JITTER = 2.0  #: m, ``jitter`` layout: each pad moved by up to ± this in x and y (pads stay ≥ 2 m apart)
+LAYOUTS = ("grid", "jitter")
 
 
-def scenario(n: int) -> dict:
-    """A procedural 5 × 5-block city and ``n`` drones on raised pads, each flying a 15 m circle."""
+def scenario(n: int, layout: str = "grid") -> dict:
+    """A procedural 5 × 5-block city and ``n`` drones on raised pads, each flying a 15 m circle.
+
+    ``layout`` places the pads: ``grid`` on a square lattice of :data:`SPACING` m (the drones fly identical
+    circles in lockstep, so each keeps its lattice offset: a worst case for MuJoCo's sweep-and-prune broad
+    phase, which projects every body on one axis and finds a whole lattice column (≈ √n drones) overlapping
+    each drone there); ``jitter`` on the same lattice with each pad moved by a uniform ±:data:`JITTER` m in
+    x and y (seeded by ``n``), as a city's pads are: no two drones share a projection.
+    """
+    if layout not in LAYOUTS:
+        raise ValueError(f"layout {layout!r}: expected one of {LAYOUTS}")
     side = math.ceil(math.sqrt(n))
+    rng = random.Random(n)
+    jit = JITTER if layout == "jitter" else 0.0
     pads = [
         {
             "name": f"p{k}",
             "kind": "hub",
-            "pos": [120 + SPACING * (k % side), 120 + SPACING * (k // side), PAD_ALTITUDE],
+            "pos": [
+                120 + SPACING * (k % side) + rng.uniform(-jit, jit),
+                120 + SPACING * (k // side) + rng.uniform(-jit, jit),
+                PAD_ALTITUDE,
+            ],
         }
         for k in range(n)
     ]
     return {
-        "name": f"bench-flight-{n}",
+        "name": f"bench-flight-{n}" + ("" if layout == "grid" else f"-{layout}"),
         "duration": 3600,
         "players": [
             {
@@ -66,9 +84,9 @@ def scenario(n: int) -> dict:
     }
 
 
-def measure(n: int, sim_seconds: float) -> tuple[float, float, float, float]:
+def measure(n: int, sim_seconds: float, layout: str = "grid") -> tuple[float, float, float, float]:
     """(wall s, simulated s, compile s, CPU s of this process) of a run after a 1 s warm-up (JIT, climb)."""
-    scn, _ = from_dict(scenario(n))
+    scn, _ = from_dict(scenario(n, layout))
     t0 = time.perf_counter()
     sim = Simulation(scn, record=False)
     compile_s = time.perf_counter() - t0
@@ -94,9 +112,9 @@ MJ_TIMERS = {
 }
 
 
-def profile(n: int, sim_seconds: float) -> dict[str, float]:
+def profile(n: int, sim_seconds: float, layout: str = "grid") -> dict[str, float]:
     """CPU µs per tick of every stage (timed one by one) and MuJoCo's timers (wall), after a 1 s warm-up."""
-    scn, _ = from_dict(scenario(n))
+    scn, _ = from_dict(scenario(n, layout))
     sim = Simulation(scn, record=False)
     sim.step(int(1.0 / sim.dt))
     d = sim.state.data
@@ -124,17 +142,19 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=None, help="simulated seconds per run")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--profile", action="store_true", help="add µs per tick per stage")
+    ap.add_argument("--layout", default="grid", help=f"comma-separated pad layouts out of {LAYOUTS}")
     a = ap.parse_args()
     out = []
-    for n in (int(x) for x in a.n.split(",")):
+    for n, layout in ((int(x), lay) for x in a.n.split(",") for lay in a.layout.split(",")):
         secs = a.seconds or (20.0 if n <= 10 else 10.0 if n <= 100 else 2.0 if n <= 1000 else 0.5)
-        runs = [measure(n, secs) for _ in range(a.repeat)]
+        runs = [measure(n, secs, layout) for _ in range(a.repeat)]
         wall = statistics.median(r[0] for r in runs)
         cpu = statistics.median(r[3] for r in runs)
         sim_s = runs[0][1]
         row = {
             "name": "flight_circles_city_250hz",
             "n": n,
+            "layout": layout,
             "drone_steps_per_s": round(n * sim_s / 0.004 / wall),
             "us_per_drone_step": round(wall / (n * sim_s / 0.004) * 1e6, 3),
             "cpu_us_per_drone_step": round(cpu / (n * sim_s / 0.004) * 1e6, 3),
@@ -145,7 +165,7 @@ def main() -> None:
             "repeat": a.repeat,
         }
         if a.profile:
-            row["profile"] = profile(n, secs)
+            row["profile"] = profile(n, secs, layout)
         out.append(row)
     print(json.dumps(out, indent=1))
 
