@@ -1,7 +1,7 @@
 """Flight throughput: N drones flying circles over the procedural city, 250 Hz physics and control.
 
-Prints a JSON list, one object per N and layout: ``name``, ``n``, ``layout``, ``drone_steps_per_s``, ``us_per_drone_step`` (wall;
-``cpu_us_per_drone_step``: this process's CPU time, steadier on a shared machine), ``rtf``
+Prints a JSON list, one object per N and layout: ``name``, ``n``, ``layout``, ``drone_steps_per_s``,
+``us_per_drone_step`` (wall; ``cpu_us_per_drone_step``: this process's CPU time, steadier on a shared machine), ``rtf``
 (simulated seconds per wall second), plus ``wall_s``, ``sim_s`` and ``compile_s`` (median world compile: the
 first compile of a large fleet is slow — MuJoCo's model building is quadratic, ≈ 250 s at N = 10 000 —
 later ones load the compiled-world cache, :mod:`skyemu.model.cache`). Each configuration is run
