@@ -1,14 +1,15 @@
 """Flight throughput: N drones flying circles over the procedural city, 250 Hz physics and control.
 
 Prints a JSON list, one object per N and layout: ``name``, ``n``, ``layout``, ``drone_steps_per_s``,
-``us_per_drone_step`` (wall; ``cpu_us_per_drone_step``: this process's CPU time, steadier on a shared machine), ``rtf``
-(simulated seconds per wall second), plus ``wall_s``, ``sim_s`` and ``compile_s`` (median world compile: the
-first compile of a large fleet is slow — MuJoCo's model building is quadratic, ≈ 250 s at N = 10 000 —
-later ones load the compiled-world cache, :mod:`skyemu.model.cache`). Each configuration is run
-``--repeat`` times (default 3) and the median is reported. ``--profile`` adds ``profile``: CPU µs per tick
-of every stage, and wall µs per step of MuJoCo's own timers (``mj_*``), in one extra run. Usage:
-``python benchmarks/flight.py [--n 1,100,1000,10000] [--layout grid,jitter] [--seconds S] [--profile]``
-(N = 10 000 flies 0.5 simulated s per run by default).
+``us_per_drone_step`` (wall; ``cpu_us_per_drone_step``: this process's CPU time, steadier on a shared
+machine), ``rtf`` (simulated seconds per wall second), plus ``wall_s``, ``sim_s`` and ``compile_s``
+(median world compile: the first compile of a large fleet is slow — MuJoCo's model building is quadratic,
+≈ 250 s at N = 10 000 — later ones load the compiled-world cache, :mod:`skyemu.model.cache`). Each
+configuration is run ``--repeat`` times (default 3) and the median is reported. ``--profile`` adds
+``profile``: CPU µs per tick of every stage, and wall µs per step of MuJoCo's own timers (``mj_*``), in one
+extra run. ``--layout`` picks the start pads (:func:`scenario`: ``grid``, the default, or ``jitter``).
+Usage: ``python benchmarks/flight.py [--n 1,100,1000,10000] [--layout grid,jitter] [--seconds S]
+[--profile]`` (N = 10 000 flies 0.5 simulated s per run by default).
 """
 
 from __future__ import annotations
