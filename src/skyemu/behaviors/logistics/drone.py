@@ -48,6 +48,7 @@ network; without a network the planned ride is flown.
 
 from __future__ import annotations
 
+import heapq
 import math
 import weakref
 from dataclasses import dataclass, field
@@ -161,6 +162,12 @@ class DroneLogistics(TruckRides, Behavior):
             )
             for i in self.idx
         ]
+        self.names: list[str] = list(m.names)  #: vehicle names (``WorldModel.names`` builds a new list)
+        #: positions in :attr:`agents` of the agents that have work: a mission or one waiting to start
+        self._busy: set[int] = set()
+        self._slot = {a.i: k for k, a in enumerate(self.agents)}
+        #: (time of the next status report, position in :attr:`agents`), a heap with stale entries left in
+        self._due: list[tuple[float, int]] = []
         self.link: Any = None
         self.pool: PackagePool | None = None
         self.planner: GridPlanner | None = None
@@ -203,12 +210,13 @@ class DroneLogistics(TruckRides, Behavior):
         elif a.current is not None or any(m["missionStatus"] == "Pending" for m in a.missions.values()):
             reason = "busy with another mission"
         if reason is not None:
-            sim.emit("mission_refused", vehicle=sim.model.names[a.i], mission=mid, reason=reason)
+            sim.emit("mission_refused", vehicle=self.names[a.i], mission=mid, reason=reason)
             self._report(a, mission={**mission, "missionStatus": "Refused"}, extra={"reason": reason})
             return
         a.missions[mid] = mission
         a.ticks_since_rx = 0
-        sim.emit("mission_received", vehicle=sim.model.names[a.i], mission=mid)
+        self._busy.add(self._slot[a.i])
+        sim.emit("mission_received", vehicle=self.names[a.i], mission=mid)
         self._report(a, mission=mission)
 
     def _report(self, a: Agent, mission: dict[str, Any] | None = None, extra: dict | None = None) -> None:
@@ -217,7 +225,7 @@ class DroneLogistics(TruckRides, Behavior):
         st = self.sim.state
         mis = mission if mission is not None else a.current
         status = drone_info(
-            self.sim.model.names[a.i],
+            self.names[a.i],
             self.sim.t,
             st.pos_w[a.i],
             float(yaw_of(st.quat_w[a.i])),
@@ -229,6 +237,7 @@ class DroneLogistics(TruckRides, Behavior):
         if extra:
             status.update(extra)
         a.next_status = self.sim.t + self.status_interval
+        heapq.heappush(self._due, (a.next_status, self._slot[a.i]))
         self.link.report(a.i, status)
 
     def _coverage_changed(self, a: Agent | None, online: bool, t: float) -> None:
@@ -237,15 +246,35 @@ class DroneLogistics(TruckRides, Behavior):
 
     # ------------------------------------------------------------------------------------ tick
     def update(self, t: float, dt: float) -> None:
-        for a in self.agents:
+        """One tick of every agent that has something to do, in index order (as a loop over all would):
+        those with a mission (current or waiting to start) and those whose status report is due. An idle
+        agent with no mission only counts ticks since its last message, which nothing reads before the next
+        message resets it (:meth:`_receive`), so it is skipped."""
+        agents = self.agents
+        due = self._due
+        work = self._busy
+        if due and due[0][0] <= t:
+            work = set(work)
+            while due and due[0][0] <= t:
+                at, k = heapq.heappop(due)
+                if agents[k].next_status == at:  # else stale: the agent reported since
+                    work.add(k)
+        if not work:
+            return
+        link = self.link
+        busy = self._busy
+        for k in sorted(work):
+            a = agents[k]
             if a.current is None:
                 a.ticks_since_rx += 1
                 if a.ticks_since_rx > DB_WAIT_TICKS:
                     self._start_next(a, t)
             if a.current is not None:
                 self._advance(a, t, dt)
-            if self.link is not None and t >= a.next_status:
+            if link is not None and t >= a.next_status:
                 self._report(a)
+            if a.current is None and k in busy and not _has_pending(a):
+                busy.discard(k)
 
     def _start_next(self, a: Agent, t: float) -> None:
         pending = [m for m in a.missions.values() if m["missionStatus"] == "Pending"]
@@ -258,7 +287,7 @@ class DroneLogistics(TruckRides, Behavior):
             mission["missionStatus"] = "Canceled"
             self.sim.emit(
                 "mission_refused",
-                vehicle=self.sim.model.names[a.i],
+                vehicle=self.names[a.i],
                 mission=mission["missionId"],
                 reason=str(e),
             )
@@ -270,7 +299,7 @@ class DroneLogistics(TruckRides, Behavior):
         a.package = self.pool.by_mission(mission["missionId"]) if self.pool is not None else None
         self.sim.emit(
             "mission_start",
-            vehicle=self.sim.model.names[a.i],
+            vehicle=self.names[a.i],
             mission=mission["missionId"],
             steps=[s.state for s in steps],
         )
@@ -347,7 +376,7 @@ class DroneLogistics(TruckRides, Behavior):
         assert a.current is not None
         a.current["missionStatus"] = status
         self.sim.emit(
-            "mission_status", vehicle=self.sim.model.names[a.i], mission=a.current["missionId"], status=status
+            "mission_status", vehicle=self.names[a.i], mission=a.current["missionId"], status=status
         )
         self._report(a)
 
@@ -387,7 +416,7 @@ class DroneLogistics(TruckRides, Behavior):
                     self.pool.release(a.package, t)  # type: ignore[union-attr]
                     sim.emit(
                         "package_released",
-                        vehicle=sim.model.names[a.i],
+                        vehicle=self.names[a.i],
                         mission=a.current["missionId"],  # pyright: ignore[reportOptionalSubscript]
                         pos=[round(float(x), 3) for x in self.pool.position(a.package)],
                     )  # type: ignore[index,union-attr]
@@ -402,7 +431,7 @@ class DroneLogistics(TruckRides, Behavior):
         pkg = a.package
         mid = a.current["missionId"] if a.current else None
         if pkg is None or self.pool is None:
-            sim.emit("pickup_failed", vehicle=sim.model.names[a.i], mission=mid, reason="no package")
+            sim.emit("pickup_failed", vehicle=self.names[a.i], mission=mid, reason="no package")
             return
         grab = sim.state.pos_w[a.i] - [0, 0, a.rest_z]  # bottom of the drone
         ppos = self.pool.position(pkg) - [0, 0, pkg.info.size / 2]  # bottom of the package
@@ -410,7 +439,7 @@ class DroneLogistics(TruckRides, Behavior):
         if err > self.p.attachRadius or abs(grab[2] - ppos[2]) > 0.3:
             sim.emit(
                 "pickup_failed",
-                vehicle=sim.model.names[a.i],
+                vehicle=self.names[a.i],
                 mission=mid,
                 reason=f"package {err:.2f} m away (attachRadius {self.p.attachRadius:g} m)",
             )
@@ -418,10 +447,15 @@ class DroneLogistics(TruckRides, Behavior):
         self.pool.attach(pkg, a.i, t)
         sim.emit(
             "package_attached",
-            vehicle=sim.model.names[a.i],
+            vehicle=self.names[a.i],
             mission=mid,
             mass_kg=round(float(sim.model.mj.body_mass[pkg.info.body]), 3),
         )
+
+
+def _has_pending(a: Agent) -> bool:
+    """Whether agent ``a`` holds a received mission not yet started."""
+    return any(m["missionStatus"] == "Pending" for m in a.missions.values())
 
 
 _NAMES = (

@@ -271,9 +271,11 @@ class LogisticsExtension(Extension):
         pick = np.array(self.sim.model.pads[rec["mission"]["pickupPad"]].top_w)
         if policy == "first-free":
             return cand[0]
-        dist = {i: float(np.hypot(*(st.pos_w[i, 0:2] - pick[0:2]))) for i in cand}
+        ci = np.asarray(cand, dtype=np.int64)
+        d = np.hypot(st.pos_w[ci, 0] - pick[0], st.pos_w[ci, 1] - pick[1])  # (K,) m, horizontal
         if policy == "nearest":
-            return min(cand, key=lambda i: dist[i])
+            return cand[int(np.argmin(d))]  # the first of equals, as min() over cand
+        dist = dict(zip(cand, d.tolist(), strict=True))
         # battery-aware: enough charge for the whole mission plus the reserve; then the most charge left
         left = {i: float(st.soc[i] * 100) - self._mission_pct(i, rec) for i in cand}
         ok = [i for i in cand if left[i] >= self.cfg.minBatteryPercent]
