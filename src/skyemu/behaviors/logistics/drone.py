@@ -58,6 +58,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from skyemu.behaviors.base import Behavior
+from skyemu.behaviors.logistics.mover import ScalarMover
 from skyemu.behaviors.logistics.planner import GridPlanner, PlanningError
 from skyemu.behaviors.logistics.steps import Step, expand_mission
 from skyemu.behaviors.logistics.truck import TruckRides
@@ -115,7 +116,7 @@ class Agent:
     current: dict[str, Any] | None = None
     steps: list[Step] = field(default_factory=list)
     k: int = -1
-    mover: TargetMover = field(default_factory=TargetMover)
+    mover: TargetMover = field(default_factory=ScalarMover)
     t_arrived: float | None = None
     acted: bool = False
     package: PackageSlot | None = None
@@ -158,7 +159,7 @@ class DroneLogistics(TruckRides, Behavior):
                 i=int(i),
                 home=m.spawn_pos_w[i].copy(),
                 rest_z=m.airframes[i].half_size[2],
-                mover=TargetMover(Limits.of(m.airframes[i], sim.g)),  # references within the airframe
+                mover=ScalarMover(Limits.of(m.airframes[i], sim.g)),  # references within the airframe
             )
             for i in self.idx
         ]
