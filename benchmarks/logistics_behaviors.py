@@ -1,4 +1,4 @@
-"""Cost of the drone logistics behaviours in the city scenario (``scenarios/city.json``: 2000 delivery drones).
+"""Cost of the drone logistics behaviours in the city scenario (``scenarios/city.json``, 2000 drones).
 
 Runs the city for ``--seconds`` simulated seconds (default 60) with the network off (``--network sim`` to keep
 it), timing every stage of the tick with the thread's CPU time, and prints a JSON object: ``stages`` (CPU ms
@@ -51,6 +51,7 @@ def run(seconds: float, network: str, dump: Path | None = None) -> dict:
     wall, cpu = time.perf_counter() - w0, time.process_time() - c0
     total = sum(acc.values())
     lg = next(e for e in sim.extensions if e.name == "logistics").summary()
+    assert lg is not None
     timeline = [
         (m["missionId"], m["vehicle"], m["status"], m["t_assigned"], m["t_delivered"], m["t_completed"])
         for m in lg["missions"]

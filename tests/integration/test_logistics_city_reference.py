@@ -49,6 +49,7 @@ def outcome() -> dict[str, Any]:
     sim = Simulation(mini_city(), record=False, options={"network": "off"})
     sim.run(SECONDS - 1.0)  # before the end: the summary of an open run
     lg = next(e for e in sim.extensions if e.name == "logistics").summary()
+    assert lg is not None
     events = [e for e in sim.events if e["event"] not in ("run_start", "run_end")]
     out = {
         "missions": lg["missions"],

@@ -157,9 +157,8 @@ class LogisticsExtension(Extension):
                 self.assigned[i] = None
 
     def _nobody_can(self, rec: dict[str, Any]) -> bool:
-        allowed = [
-            i for i in self.drones if rec["vehicle"] is None or self.sim.model.names[i] == rec["vehicle"]
-        ]
+        names = self.sim.model.names
+        allowed = [i for i in self.drones if rec["vehicle"] is None or names[i] == rec["vehicle"]]
         return all(i in rec["refused_by"] for i in allowed)
 
     def _cancel(self, rec: dict[str, Any], reason: str) -> None:
@@ -383,7 +382,8 @@ class LogisticsExtension(Extension):
         wh = float(st.energy_used_j[self.drones].sum()) / 3600.0 if self.drones else 0.0
         durations: dict[str, list[float]] = {}
         last: dict[str, tuple[str, float]] = {}
-        names = {self.sim.model.names[i] for i in self.drones}
+        all_names = self.sim.model.names  # a property that builds the list: once
+        names = {all_names[i] for i in self.drones}
         for e in self.sim.events:
             if e["event"] == "task" and e["vehicle"] in names:
                 prev = last.get(e["vehicle"])
