@@ -120,6 +120,8 @@ class Agent:
     t_arrived: float | None = None
     acted: bool = False
     package: PackageSlot | None = None
+    #: behaviour ticks since the last mission message or mission end; counted only while a received mission
+    #: waits to start (an idle agent with no mission is not ticked: nothing reads it before it is reset)
     ticks_since_rx: int = 0
     next_status: float = 0.0
     ride_car: int = -1
