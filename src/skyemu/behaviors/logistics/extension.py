@@ -157,9 +157,8 @@ class LogisticsExtension(Extension):
                 self.assigned[i] = None
 
     def _nobody_can(self, rec: dict[str, Any]) -> bool:
-        allowed = [
-            i for i in self.drones if rec["vehicle"] is None or self.sim.model.names[i] == rec["vehicle"]
-        ]
+        names = self.sim.model.names
+        allowed = [i for i in self.drones if rec["vehicle"] is None or names[i] == rec["vehicle"]]
         return all(i in rec["refused_by"] for i in allowed)
 
     def _cancel(self, rec: dict[str, Any], reason: str) -> None:
@@ -271,9 +270,11 @@ class LogisticsExtension(Extension):
         pick = np.array(self.sim.model.pads[rec["mission"]["pickupPad"]].top_w)
         if policy == "first-free":
             return cand[0]
-        dist = {i: float(np.hypot(*(st.pos_w[i, 0:2] - pick[0:2]))) for i in cand}
+        ci = np.asarray(cand, dtype=np.int64)
+        d = np.hypot(st.pos_w[ci, 0] - pick[0], st.pos_w[ci, 1] - pick[1])  # (K,) m, horizontal
         if policy == "nearest":
-            return min(cand, key=lambda i: dist[i])
+            return cand[int(np.argmin(d))]  # the first of equals, as min() over cand
+        dist = dict(zip(cand, d.tolist(), strict=True))
         # battery-aware: enough charge for the whole mission plus the reserve; then the most charge left
         left = {i: float(st.soc[i] * 100) - self._mission_pct(i, rec) for i in cand}
         ok = [i for i in cand if left[i] >= self.cfg.minBatteryPercent]
@@ -381,7 +382,8 @@ class LogisticsExtension(Extension):
         wh = float(st.energy_used_j[self.drones].sum()) / 3600.0 if self.drones else 0.0
         durations: dict[str, list[float]] = {}
         last: dict[str, tuple[str, float]] = {}
-        names = {self.sim.model.names[i] for i in self.drones}
+        all_names = self.sim.model.names  # a property that builds the list: once
+        names = {all_names[i] for i in self.drones}
         for e in self.sim.events:
             if e["event"] == "task" and e["vehicle"] in names:
                 prev = last.get(e["vehicle"])
