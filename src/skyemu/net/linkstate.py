@@ -151,6 +151,16 @@ class LinkState:
         self._last_update: float | None = None
         self._pair_cache: dict[tuple[int, int], tuple[float, float]] = {}
         self._all_pairs: LinkTable | None = None
+        #: the last tick's vehicle <- station table (positions, distance, rssi, snr, path loss, los; (N, M)
+        #: each): rows of vehicles that did not move are reused (no shadowing: a link is a function of its
+        #: two ends, so the reuse changes nothing)
+        self._down_cache: tuple[np.ndarray, ...] | None = None
+        #: :meth:`rssi_from`'s culled RSSI ``[rx, tx]`` (K, K) before the link-table overrides, valid for
+        #: the columns flagged in ``_rc_ok`` at the positions ``_rc_pos`` with the floor ``_rc_floor``
+        self._rc: np.ndarray | None = None
+        self._rc_ok = np.zeros(n + m, dtype=bool)
+        self._rc_pos: np.ndarray | None = None
+        self._rc_floor: float | None = None
 
     # ------------------------------------------------------------------------------------ channel
     def _coverage(self) -> np.ndarray:
@@ -194,11 +204,31 @@ class LinkState:
                 - rssi
             )
             return rssi, rssi - self.vradio.noise_dbm[:, None], pl, np.ones(d.shape, dtype=bool)
-        lt = compute_links(
-            veh_pos, self.station_pos, self.vradio, self.sradio, self.cfg, self.grid, shadowing=self.shadowing
-        )
-        self.pair_dist = lt.distance_m
-        return lt.rssi_dbm, lt.snr_db, lt.path_loss_db, lt.los
+        prev = self._down_cache
+        moved = None
+        if self.shadowing is None and prev is not None:  # a shadowing field draws anew every tick
+            moved = np.flatnonzero((veh_pos != prev[0]).any(axis=1))
+            if moved.size == 0:
+                self.pair_dist = prev[1].copy()
+                return prev[2].copy(), prev[3].copy(), prev[4].copy(), prev[5].copy()
+        if moved is None or moved.size > len(veh_pos) // 2:
+            lt = compute_links(
+                veh_pos, self.station_pos, self.vradio, self.sradio, self.cfg, self.grid,
+                shadowing=self.shadowing,
+            )  # fmt: skip
+            d, rssi, snr, pl, los = lt.distance_m, lt.rssi_dbm, lt.snr_db, lt.path_loss_db, lt.los
+        else:  # only the vehicles that moved since the last tick: a link is a function of its two ends
+            assert prev is not None
+            lt = compute_links(
+                veh_pos[moved], self.station_pos, _sub(self.vradio, moved), self.sradio, self.cfg, self.grid
+            )
+            d, rssi, snr, pl, los = (a.copy() for a in prev[1:])
+            d[moved], rssi[moved], snr[moved], pl[moved], los[moved] = (
+                lt.distance_m, lt.rssi_dbm, lt.snr_db, lt.path_loss_db, lt.los,
+            )  # fmt: skip
+        self._down_cache = (veh_pos.copy(), d, rssi, snr, pl, los)
+        self.pair_dist = d.copy()
+        return rssi.copy(), snr.copy(), pl.copy(), los.copy()
 
     def update(self, t: float, veh_pos: np.ndarray) -> None:
         """Network tick at time t (s): new link table from vehicle positions (N, 3) m, association, events."""
@@ -294,6 +324,48 @@ class LinkState:
     def _positions(self) -> np.ndarray:
         return np.concatenate([self.veh_pos, self.station_pos], axis=0)
 
+    def _rssi_block(self, pos: np.ndarray, rx: np.ndarray, tx: np.ndarray, floor_dbm: float | None) -> np.ndarray:
+        """RSSI (R, T) dBm at the nodes ``rx`` (R,) from ``tx`` (T,) at the node positions ``pos`` (K, 3):
+        the median channel, traced through the building grid where the open-field value reaches
+        ``floor_dbm`` (None: every pair); no link-table override, no -inf for a node and itself."""
+        grid = self.grid if self.p.compat is None else None
+        cull = floor_dbm is not None and grid is not None and self.cfg_pair.model != "airToGround"
+        every = rx.size == self.n_nodes
+        lt = compute_links(
+            pos[rx], pos[tx], self.radio_all if every else _sub(self.radio_all, rx),
+            _sub(self.radio_all, tx), self.cfg_pair, None if cull else grid,
+        )  # fmt: skip
+        rssi = np.array(lt.rssi_dbm, dtype=np.float64)
+        if cull and grid is not None and floor_dbm is not None:
+            ri, ci = np.nonzero(rssi >= floor_dbm)
+            if ri.size:
+                ant = pos.copy()
+                ant[:, 2] += self.radio_all.height_offset_m
+                blocked, walls = grid.los(ant[rx[ri]], ant[tx[ci]])
+                rssi[ri, ci] -= blocked * self.cfg_pair.nlos_extra_db + walls * self.cfg_pair.wall_loss_db
+        return rssi
+
+    def _cached_columns(self, pos: np.ndarray, tx: np.ndarray, floor_dbm: float) -> np.ndarray:
+        """:meth:`_rssi_block` of every node from ``tx`` (T,) with the floor, through the column cache."""
+        k = self.n_nodes
+        if self._rc is None or self._rc_floor != floor_dbm or self._rc_pos is None:
+            self._rc = np.empty((k, k))
+            self._rc_ok[:] = False
+            self._rc_floor = floor_dbm
+        else:
+            moved = np.flatnonzero((pos != self._rc_pos).any(axis=1))
+            if moved.size:
+                self._rc_ok[moved] = False
+                ok = np.flatnonzero(self._rc_ok)
+                if ok.size:
+                    self._rc[np.ix_(moved, ok)] = self._rssi_block(pos, moved, ok, floor_dbm)
+        self._rc_pos = pos.copy()
+        need = np.unique(tx[~self._rc_ok[tx]])
+        if need.size:
+            self._rc[:, need] = self._rssi_block(pos, np.arange(k), need, floor_dbm)
+            self._rc_ok[need] = True
+        return self._rc[:, tx]
+
     def rssi_from(self, tx: np.ndarray, floor_dbm: float | None = None) -> np.ndarray:
         """RSSI (K, T) dBm ``[rx, tx]`` at every node (vehicles, then stations) from the transmitters ``tx``
         (T,) at the last tick: the same numbers as the matching columns of :meth:`all_pairs` (vehicle ↔
@@ -303,23 +375,17 @@ class LinkState:
         ``floor_dbm``: only pairs whose open-field RSSI reaches it are traced through the building grid;
         the others keep the open-field value, an upper bound below the floor (the channel-access rule only
         asks whether a power reaches a CCA threshold, so ``floor_dbm`` = the lowest one is exact for it).
+        With a floor the columns are cached across ticks: only the pairs with an end that moved since the
+        column was computed are computed again (every pair is a function of its two ends and radios, so the
+        cache changes nothing beyond the rounding of the distances' Gram form).
         """
         tx = np.asarray(tx, dtype=np.int64).reshape(-1)
         n = self.n_vehicles
         pos = self._positions()
-        grid = self.grid if self.p.compat is None else None
-        cull = floor_dbm is not None and grid is not None and self.cfg_pair.model != "airToGround"
-        lt = compute_links(
-            pos, pos[tx], self.radio_all, _sub(self.radio_all, tx), self.cfg_pair, None if cull else grid,
-        )  # fmt: skip
-        rssi = np.array(lt.rssi_dbm, dtype=np.float64)
-        if cull and grid is not None and floor_dbm is not None:
-            ri, ci = np.nonzero(rssi >= floor_dbm)
-            if ri.size:
-                ant = pos.copy()
-                ant[:, 2] += self.radio_all.height_offset_m
-                blocked, walls = grid.los(ant[ri], ant[tx[ci]])
-                rssi[ri, ci] -= blocked * self.cfg_pair.nlos_extra_db + walls * self.cfg_pair.wall_loss_db
+        if floor_dbm is None:
+            rssi = self._rssi_block(pos, np.arange(self.n_nodes), tx, None)
+        else:
+            rssi = self._cached_columns(pos, tx, float(floor_dbm))
         if n and self.n_stations and self.ticks:
             veh = tx < n
             if veh.any():  # vehicle -> stations: this tick's uplink table
