@@ -12,11 +12,12 @@ each grid resolution, the median plan time (ms) over ``--repeat`` plans after on
 legs and length. ``--compare-with DIR`` times the planner module of another checkout (e.g. the session's
 baseline) on the same compiled world in the same process, and adds the ratio.
 ``--city``: instead, ``scenarios/city.json`` (3 × 3 km city, 2000 delivery drones, 10 base stations),
-``--seconds`` simulated seconds (default 600) once with the simulated network and once without: one object
-per mode with ``wall_s`` (run only), ``setup_s`` (load + compile + start), ``rtf``, ``missions_generated``,
-``missions_completed`` (deliveries), ``pdr``.
+``--seconds`` simulated seconds (default 600) once with the simulated network and once without (``--network``:
+only that one): one object per mode with ``wall_s`` (run only), ``setup_s`` (load + compile + start), ``rtf``,
+``cpu_s`` (the run's CPU time in this process: steadier than wall time on a shared machine), ``rtf_cpu``,
+``missions_generated``, ``missions_completed`` (deliveries), ``pdr``.
 Usage: ``python benchmarks/logistics.py [--seconds 300] [--repeat 3] [--network off]``,
-``python benchmarks/logistics.py --city [--seconds 600]``,
+``python benchmarks/logistics.py --city [--seconds 600] [--network sim]``,
 ``python benchmarks/logistics.py --planner [--repeat 5] [--compare-with /work/wt/base]``.
 """
 
@@ -51,17 +52,18 @@ def measure(seconds: float, network: str | None = None) -> tuple[float, dict]:
     return wall, summary
 
 
-def bench_city(seconds: float) -> list[dict]:
-    """The city scenario, with and without the simulated network: setup and run wall time, RTF, deliveries."""
+def bench_city(seconds: float, modes: tuple[str, ...] = ("sim", "off")) -> list[dict]:
+    """The city scenario, with and without the simulated network: setup and run wall time, the run's CPU
+    time (this process), RTF (wall and CPU), deliveries."""
     rows = []
-    for network in ("sim", "off"):
+    for network in modes:
         with tempfile.TemporaryDirectory() as d:
             t0 = time.perf_counter()
             scn = load(ROOT / "scenarios" / "city.json")
             sim = Simulation(scn, out_dir=Path(d) / "run", duration=seconds, options={"network": network})
-            t1 = time.perf_counter()
+            t1, c1 = time.perf_counter(), time.process_time()
             s = sim.run()
-            t2 = time.perf_counter()
+            t2, c2 = time.perf_counter(), time.process_time()
         lg = s["logistics"]
         rows.append(
             {
@@ -72,6 +74,8 @@ def bench_city(seconds: float) -> list[dict]:
                 "wall_s": round(t2 - t1, 2),
                 "sim_s": seconds,
                 "rtf": round(seconds / (t2 - t1), 4),
+                "cpu_s": round(c2 - c1, 2),
+                "rtf_cpu": round(seconds / (c2 - c1), 4),
                 "missions_generated": lg["missions_generated"],
                 "missions_completed": lg["missions_completed"],
                 "pdr": s.get("network", {}).get("pdr"),
@@ -146,7 +150,8 @@ def main() -> None:
         print(json.dumps(bench_planner(a.repeat, a.compare_with), indent=1))
         return
     if a.city:
-        print(json.dumps(bench_city(a.seconds or 600.0), indent=1))
+        modes = (a.network,) if a.network else ("sim", "off")
+        print(json.dumps(bench_city(a.seconds or 600.0, modes), indent=1))
         return
     a.seconds = a.seconds or 300.0
     measure(5.0, a.network)  # warm-up: numba caches, imports

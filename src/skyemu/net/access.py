@@ -256,6 +256,7 @@ class AirtimeModel:
         self.n_sensed = np.zeros(k, dtype=np.int64)  #: (K,) active transmitters each node senses
         self._r_act = np.zeros((k, 0))  #: (K, A) RSSI [rx, active tx]
         self._s_act = np.zeros((k, 0), dtype=bool)  #: (K, A) rx senses active tx
+        self._act_col = np.full(k, -1, dtype=np.int64)  #: (K,) column of each node in the active set, -1
         self._cols: dict[int, FloatArray] = {}  #: per-tick RSSI column (K,) from a transmitter
         self._shares: dict[int, float] = {}  #: per-tick channel share of a transmitter
         self._t: float | None = None
@@ -287,6 +288,8 @@ class AirtimeModel:
         self._air[:] = 0.0
         self._frames[:] = 0.0
         self.active = np.flatnonzero(self.duty >= DUTY_FLOOR).astype(np.int64)
+        self._act_col[:] = -1
+        self._act_col[self.active] = np.arange(self.active.size)
         if self.active.size == 0:
             self._r_act = np.zeros((self.k, 0))
             self._s_act = np.zeros((self.k, 0), dtype=bool)
@@ -305,6 +308,9 @@ class AirtimeModel:
     def senses(self, rx: int, tx: IntArray) -> BoolArray:
         """Whether node ``rx`` senses each transmitter ``tx`` (T,) at the current positions."""
         tx = np.asarray(tx, dtype=np.int64).reshape(-1)
+        col = self._act_col[tx]
+        if (col >= 0).all():  # contenders: this tick's sensing block has them (the same rule)
+            return self._s_act[rx, col]
         rssi = np.array([self._column(int(j))[rx] for j in tx], dtype=np.float64)
         return (rssi >= self.cca[rx]) & (self.dom[tx] == self.dom[rx]) & (tx != rx)
 
@@ -370,10 +376,15 @@ class AirtimeModel:
         if idx.size > HIDDEN_SAMPLE:
             top = np.argpartition(-d, HIDDEN_SAMPLE - 1)[:HIDDEN_SAMPLE]
             idx, d = idx[top], d[top]
-        s = self._s_act[self.active[idx]][:, idx]  # [j, k]: contender j senses contender k
+        s = self._s_act[np.ix_(self.active[idx], idx)]  # [j, k]: contender j senses contender k
         return hidden_fraction(d, s & s.T)
 
     def _column(self, tx: int) -> FloatArray:
+        """RSSI (K,) at every node from ``tx`` at the current positions (a contender's: its column of this
+        tick's block, the same numbers)."""
+        j = int(self._act_col[tx])
+        if j >= 0:
+            return self._r_act[:, j]
         col = self._cols.get(tx)
         if col is None:
             col = np.asarray(self.rssi_from(np.array([tx]), self._floor), dtype=np.float64).reshape(-1)
@@ -388,7 +399,10 @@ class AirtimeModel:
         if a.size == 0 or rx.size == 0:
             return np.zeros(rx.size)
         # only transmitters some receiver senses (or that are a receiver) can destroy a copy
-        cand = np.flatnonzero((self._s_act[rx].any(axis=0) | np.isin(a, rx)) & (a != tx))
+        is_rx = np.zeros(a.size, dtype=bool)  # contenders that are a receiver
+        rc = self._act_col[rx]
+        is_rx[rc[rc >= 0]] = True
+        cand = np.flatnonzero((self._s_act[rx].any(axis=0) | is_rx) & (a != tx))
         if cand.size == 0:
             return np.zeros(rx.size)
         k = a[cand]
