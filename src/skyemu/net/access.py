@@ -309,10 +309,15 @@ class AirtimeModel:
         """Whether node ``rx`` senses each transmitter ``tx`` (T,) at the current positions."""
         tx = np.asarray(tx, dtype=np.int64).reshape(-1)
         col = self._act_col[tx]
-        if (col >= 0).all():  # contenders: this tick's sensing block has them (the same rule)
+        known = col >= 0  # contenders: this tick's sensing block has them (the same rule)
+        if known.all():
             return self._s_act[rx, col]
-        rssi = np.array([self._column(int(j))[rx] for j in tx], dtype=np.float64)
-        return (rssi >= self.cca[rx]) & (self.dom[tx] == self.dom[rx]) & (tx != rx)
+        out = np.zeros(tx.size, dtype=bool)
+        out[known] = self._s_act[rx, col[known]]
+        other = tx[~known]
+        rssi = np.array([self._column(int(j))[rx] for j in other], dtype=np.float64)
+        out[~known] = (rssi >= self.cca[rx]) & (self.dom[other] == self.dom[rx]) & (other != rx)
+        return out
 
     def defer_until(self, node: int, t: float) -> float:
         """When ``node`` may start a frame it has ready at ``t`` (s): after the attempt on the air at ``t`` of

@@ -161,6 +161,7 @@ class LinkState:
         self._rc_ok = np.zeros(n + m, dtype=bool)
         self._rc_pos: np.ndarray | None = None
         self._rc_floor: float | None = None
+        self._rc_tick = -1
 
     # ------------------------------------------------------------------------------------ channel
     def _coverage(self) -> np.ndarray:
@@ -352,14 +353,14 @@ class LinkState:
             self._rc = np.empty((k, k))
             self._rc_ok[:] = False
             self._rc_floor = floor_dbm
-        else:
+        elif self._rc_tick != self.ticks:  # positions change only at a tick
             moved = np.flatnonzero((pos != self._rc_pos).any(axis=1))
             if moved.size:
                 self._rc_ok[moved] = False
                 ok = np.flatnonzero(self._rc_ok)
                 if ok.size:
                     self._rc[np.ix_(moved, ok)] = self._rssi_block(pos, moved, ok, floor_dbm)
-        self._rc_pos = pos.copy()
+        self._rc_pos, self._rc_tick = pos, self.ticks
         need = np.unique(tx[~self._rc_ok[tx]])
         if need.size:
             self._rc[:, need] = self._rssi_block(pos, np.arange(k), need, floor_dbm)
