@@ -325,7 +325,9 @@ class LinkState:
     def _positions(self) -> np.ndarray:
         return np.concatenate([self.veh_pos, self.station_pos], axis=0)
 
-    def _rssi_block(self, pos: np.ndarray, rx: np.ndarray, tx: np.ndarray, floor_dbm: float | None) -> np.ndarray:
+    def _rssi_block(
+        self, pos: np.ndarray, rx: np.ndarray, tx: np.ndarray, floor_dbm: float | None
+    ) -> np.ndarray:
         """RSSI (R, T) dBm at the nodes ``rx`` (R,) from ``tx`` (T,) at the node positions ``pos`` (K, 3):
         the median channel, traced through the building grid where the open-field value reaches
         ``floor_dbm`` (None: every pair); no link-table override, no -inf for a node and itself."""
