@@ -354,17 +354,19 @@ class Medium:
         sched = self._sched
         quantum = self.config.quantum_us
         deficit, nav, air_end, queues = self._deficit, self._nav, self._air_end, self._queues
+        in_sched, pop, push, nav_at = self._in_sched, heapq.heappop, heapq.heappush, self._nav.item
         while sched and sched[0][0] <= now:
-            t, turn, s = heapq.heappop(sched)
-            self._in_sched[s] = False
+            t, turn, s = pop(sched)
             q = queues[s]
             if not q:
+                in_sched[s] = False
                 continue
             head = q[0]
-            ready = max(float(nav[s]), air_end[s], head[0])
-            if ready > t:  # a neighbour started meanwhile: wait for it, keeping the turn
-                self._schedule(s, ready, turn)
+            ready = max(nav_at(s), air_end[s], head[0])
+            if ready > t:  # a neighbour started meanwhile: wait for it, keeping the turn (the hot path:
+                push(sched, (ready, turn, s))  # every waiting contender passes here once per transmission)
                 continue
+            in_sched[s] = False
             if deficit[s] < 0:  # used its share: more quantum, to the back of the round
                 deficit[s] += quantum
                 self._turn += 1
