@@ -112,9 +112,10 @@ def _grid(n: int) -> dict:
     }
 
 
-def test_parallel_kernels_are_deterministic():
+def test_parallel_kernels_are_deterministic(monkeypatch):
     """From PARALLEL_MIN drones the per-drone kernels run on all cores: same state with 1 or 2 threads,
-    and the same as the unfused, serial tick."""
+    and the same as the unfused, serial tick (the threshold lowered to 256 drones to keep the test small)."""
+    monkeypatch.setattr(fused, "PARALLEL_MIN", 256)
     scn, _ = from_dict(_grid(fused.PARALLEL_MIN))
     threads = numba.get_num_threads()
     try:

@@ -58,7 +58,10 @@ _MJ_STEP = mujoco.mj_step
 _KERNELS = {"arm": arm, "track": track, "cascade": cascade, "rotor_forces": rotor_forces,
             "battery_step": battery_step}  # fmt: skip
 FUSE_PHYSICS_MAX = 64  #: drones; up to this fleet size a block calls ``mj_step`` itself
-PARALLEL_MIN = 256  #: drones; from this fleet size the per-drone kernels run on all cores
+#: drones; from this fleet size the per-drone kernels run on all cores. Measured on the 2-core VM
+#: (docs/performance.md, "Both cores"): no gain at N = 1000 (1 thread 0.79, 2 threads 0.83 CPU µs per
+#: drone-step), a hint of one at N = 10 000; so only very large fleets use it.
+PARALLEL_MIN = 4096
 MAX_CHUNK = 1000  #: steps; the longest run of steps one block call covers
 
 
