@@ -115,6 +115,16 @@ def ray_head() -> Iterator[str]:
         f"--worker-port-list={p[8]},{p[9]},{p[10]}",
         "--num-cpus=2", "--object-store-memory=100000000", f"--temp-dir={tmp}",
     ]  # fmt: skip
+    # Ray >= 2.5x turns token authentication on by default: the head and every client need the same token.
+    # A private one in the temporary folder, named by RAY_AUTH_TOKEN_PATH for the head and (through this
+    # process's environment) for the programs the test starts while the head is up; older Rays ignore it.
+    import secrets
+
+    token = Path(tmp) / "auth_token"
+    token.write_text(secrets.token_hex(32))
+    token.chmod(0o600)
+    saved = os.environ.get("RAY_AUTH_TOKEN_PATH")
+    os.environ["RAY_AUTH_TOKEN_PATH"] = str(token)
     env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0"}
     head = subprocess.Popen(
         cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True, env=env
@@ -124,6 +134,10 @@ def ray_head() -> Iterator[str]:
         _wait_up(head, address)
         yield address
     finally:
+        if saved is None:
+            os.environ.pop("RAY_AUTH_TOKEN_PATH", None)
+        else:
+            os.environ["RAY_AUTH_TOKEN_PATH"] = saved
         head.send_signal(signal.SIGTERM)
         try:
             head.wait(60)
