@@ -67,6 +67,8 @@ from skyemu.net.emu.procs import ProcIdentity
 from skyemu.net.emu.tap import MAX_FRAME as _MAX_FRAME
 
 _TX, _RX, _LOST, _DROPQ, _BYTES, _ATT, _COLL = range(7)
+#: ARP header bytes 2-8 of a request for an IPv4 address (protocol 0x0800, address sizes 6 / 4, opcode 1)
+_ARP_REQ_IPV4 = b"\x08\x00\x06\x04\x00\x01"
 
 
 @dataclass(frozen=True)
@@ -419,8 +421,9 @@ class Medium:
             t_data = end - self.timing.duration_us(nbytes, rate) * 1e-6  # broadcast: backoff, DIFS, DATA
             per_row, delay_row, rssi_row = self._row(src)
             recv = self._hear(src)
-            if self._ip2idx and nbytes >= 42 and frame[12:14] == b"\x08\x06" and frame[20:22] == b"\x00\x01":
-                tgt = self._ip2idx.get(frame[38:42])  # ARP request: target protocol address
+            arp = self._ip2idx and nbytes >= 42 and frame[12:14] == b"\x08\x06"
+            if arp and frame[16:22] == _ARP_REQ_IPV4:
+                tgt = self._ip2idx.get(frame[38:42])  # ARP request: the target protocol address
                 if tgt is not None and frame[38:42] != frame[28:32]:  # not gratuitous
                     self.arp_targeted += 1
                     recv = [tgt] if self._senses(src, tgt) else []
